@@ -1,0 +1,196 @@
+"""The ``disk-flutter`` command line: wires the solver (and later the node) together."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any, TextIO
+
+from .errors import DiskFlutterError
+
+
+class ProgressBar:
+    """A one-line progress bar on a terminal stream; silent when disabled."""
+
+    def __init__(self, stream: TextIO, enabled: bool, label: str = "sweep") -> None:
+        self.stream, self.enabled, self.label = stream, enabled, label
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        fill = int(width * done / max(total, 1))
+        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total}")
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _add_disk_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("disk (flags override the file)")
+    g.add_argument("--disk", metavar="FILE", help="disk description (TOML); default: embedded")
+    for flag in ("inner-radius-m", "outer-radius-m", "thickness-m", "youngs-modulus-pa",
+                 "poisson-ratio", "density-kg-m3"):
+        g.add_argument(f"--{flag}", type=float, metavar="X")
+    g.add_argument("--no-guides", action="store_true", help="remove every guide pad")
+    g.add_argument("--guide", action="append", default=None, metavar="R_M,ANGLE_DEG,STIFFNESS_N_M",
+                   help="a point guide (repeatable; replaces the file's guides)")
+
+
+def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> Any:
+    from .solver.diskfile import Overrides, parse_guide, read_disk_data
+    from .solver.model import DiskModel
+
+    over = Overrides(
+        inner_radius_m=args.inner_radius_m,
+        outer_radius_m=args.outer_radius_m,
+        thickness_m=args.thickness_m,
+        youngs_modulus_pa=args.youngs_modulus_pa,
+        poisson_ratio=args.poisson_ratio,
+        density_kg_m3=args.density_kg_m3,
+        no_guides=args.no_guides,
+        guides=tuple(parse_guide(g) for g in (args.guide or [])),
+        max_speed_rpm=max_speed_rpm,
+    )
+    return DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
+
+
+def _summary(fmap: Any, out: TextIO, seconds: float) -> None:
+    m = fmap.model
+    g = m.geometry
+    out.write(f"{m.name}\n")
+    out.write(
+        f"  {2 * g.outer_radius_m * 1e3:.0f} mm x {g.thickness_m * 1e3:.2f} mm, spline radius "
+        f"{g.inner_radius_m * 1e3:.0f} mm, {len(m.guides)} guide pads; map 0-{fmap.max_rpm:g} "
+        f"rpm in {seconds:.2f} s ({fmap.eigen_solves} eigen solves)\n"
+    )
+    out.write("Critical speeds (guided):\n")
+    for c in fmap.critical_speeds:
+        out.write(f"  ({c.n},{c.s})  {c.rpm:8.1f} rpm\n")
+    if not fmap.critical_speeds:
+        out.write("  none in range\n")
+    out.write("Instability zones:\n")
+    for z in fmap.zones:
+        end = f"{z.end_rpm:8.1f}" + (" (range end)" if z.open_end else "")
+        out.write(
+            f"  {z.kind:10s} {z.start_rpm:8.1f} - {end} rpm  {' + '.join(z.modes):18s} "
+            f"{z.frequency_hz:7.2f} Hz  max growth {z.max_growth_rate_1_s:.3g} 1/s\n"
+        )
+    if not fmap.zones:
+        out.write("  none in range\n")
+    i = fmap.interlacing
+    first = "none in range" if i.first_critical_rpm is None else f"{i.first_critical_rpm:.1f} rpm"
+    bound = "beyond range" if i.bound_rpm is None else f"{i.bound_rpm:.1f} rpm"
+    out.write(
+        f"Interlacing (2018): first critical {first} <= bound {bound} "
+        f"({i.constraints} point constraints): {'holds' if i.holds else 'VIOLATED'}\n"
+    )
+    for w in fmap.warnings:
+        out.write(f"warning: {w}\n")
+
+
+def cmd_map(args: argparse.Namespace) -> int:
+    from .solver.analysis import compute_map
+
+    model = load_model(args, args.rpm_max)
+    bar = ProgressBar(sys.stderr, sys.stderr.isatty() and not args.quiet, "flutter map")
+    t0 = time.perf_counter()
+    fmap = compute_map(model, progress=bar)
+    seconds = time.perf_counter() - t0
+    if args.out:
+        fmap.save(args.out)
+    if args.plot:
+        from .plots.campbell import plot_campbell
+
+        plot_campbell(fmap, args.plot)
+    if args.json:
+        d = fmap.to_dict()
+        d.pop("branches")
+        d["compute_time_s"] = seconds
+        json.dump(d, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        _summary(fmap, sys.stdout, seconds)
+        for what, path in (("map", args.out), ("Campbell plot", args.plot)):
+            if path:
+                sys.stdout.write(f"{what} written to {path}\n")
+    return 0
+
+
+def cmd_modes(args: argparse.Namespace) -> int:
+    from .solver.eigen import mode_set, rad_s_from_rpm
+    from .solver.system import assemble
+
+    model = load_model(args)
+    ms = mode_set(assemble(model), rad_s_from_rpm(args.rpm))
+    rows = [
+        {
+            "label": lab,
+            "n": int(n),
+            "s": int(s),
+            "wave": w.value,
+            "freq_hz": float(f),
+            "growth_rate_1_s": float(g),
+            "zero_mode": bool(z),
+        }
+        for lab, n, s, w, f, g, z in zip(ms.labels(), ms.n, ms.s, ms.wave, ms.freq_hz,
+                                         ms.growth_rate_1_s, ms.zero_mode, strict=True)
+    ]
+    if args.json:
+        json.dump({"speed_rpm": args.rpm, "modes": rows, "disk": model.to_dict()}, sys.stdout,
+                  indent=1)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(f"{model.name} at {args.rpm:g} rpm\n")
+        sys.stdout.write(f"  {'mode':10s} {'freq (Hz)':>12s} {'growth (1/s)':>14s}\n")
+        for r in rows:
+            flag = "  UNSTABLE" if r["growth_rate_1_s"] > 1e-6 and not r["zero_mode"] else ""
+            flag += "  (rigid-body, free)" if r["zero_mode"] else ""
+            sys.stdout.write(
+                f"  {r['label']:10s} {r['freq_hz']:12.3f} {r['growth_rate_1_s']:14.4g}{flag}\n"
+            )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="disk-flutter",
+        description="Flutter prediction and monitoring of guided splined circular saws.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("map", help="compute the flutter map (Campbell, critical speeds, zones)")
+    _add_disk_flags(p)
+    p.add_argument("--rpm-max", type=float, metavar="R", help="top of the speed range (rpm)")
+    p.add_argument("--out", metavar="MAP_JSON", help="write the flutter map (JSON)")
+    p.add_argument("--plot", metavar="PNG", help="write the Campbell diagram")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_map)
+
+    p = sub.add_parser("modes", help="eigenvalues at one speed, with labels")
+    _add_disk_flags(p)
+    p.add_argument("--rpm", type=float, required=True, metavar="X", help="speed (rpm)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_modes)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except DiskFlutterError as exc:
+        sys.stderr.write(f"disk-flutter {args.command}: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

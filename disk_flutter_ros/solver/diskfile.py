@@ -1,0 +1,96 @@
+"""Disk description files (TOML, SI units, unit in every key) and quick overrides."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError, DiskFileError
+from .model import DiskModel
+
+DEFAULT_DISK_RESOURCE = "default_disk.toml"
+
+
+def _parse(text: str, source: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DiskFileError(f"{source}: not valid TOML ({exc})") from exc
+
+
+def default_disk_data() -> dict[str, Any]:
+    """Raw data of the embedded default disk."""
+    text = resources.files("disk_flutter_ros.data").joinpath(DEFAULT_DISK_RESOURCE).read_text()
+    return _parse(text, f"<embedded {DEFAULT_DISK_RESOURCE}>")
+
+
+def read_disk_data(path: str | Path | None) -> dict[str, Any]:
+    """Raw data of a disk file, or of the embedded default disk when ``path`` is None."""
+    if path is None:
+        return default_disk_data()
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise DiskFileError(f"{p}: cannot read disk file ({exc.strerror})") from exc
+    return _parse(text, str(p))
+
+
+def load_disk(path: str | Path | None = None) -> DiskModel:
+    """Load and validate a disk file (None: the embedded default disk)."""
+    data = read_disk_data(path)
+    try:
+        return DiskModel.from_dict(data)
+    except ConfigError as exc:
+        where = "embedded default disk" if path is None else str(path)
+        raise ConfigError(exc.field, exc.value, f"{exc.reason} (in {where})") from exc
+
+
+@dataclass(frozen=True)
+class Overrides:
+    """Command-line overrides of a disk file (None: keep the file's value)."""
+
+    inner_radius_m: float | None = None
+    outer_radius_m: float | None = None
+    thickness_m: float | None = None
+    youngs_modulus_pa: float | None = None
+    poisson_ratio: float | None = None
+    density_kg_m3: float | None = None
+    no_guides: bool = False
+    guides: tuple[tuple[float, float, float], ...] = ()
+    max_speed_rpm: float | None = None
+
+    def apply(self, data: dict[str, Any]) -> dict[str, Any]:
+        out = copy.deepcopy(data)
+        for section, keys in (
+            ("geometry", ("inner_radius_m", "outer_radius_m", "thickness_m")),
+            ("material", ("youngs_modulus_pa", "poisson_ratio", "density_kg_m3")),
+            ("speed", ("max_speed_rpm",)),
+        ):
+            for key in keys:
+                value = getattr(self, key)
+                if value is not None:
+                    out.setdefault(section, {})[key] = value
+        if self.no_guides:
+            out["guides"] = []
+        if self.guides:  # the guide set given on the command line replaces the file's
+            out["guides"] = [
+                {"radius_m": r, "angle_deg": a, "stiffness_n_m": k} for r, a, k in self.guides
+            ]
+        return out
+
+
+def parse_guide(text: str) -> tuple[float, float, float]:
+    """Parse ``R_M,ANGLE_DEG,STIFFNESS_N_M`` (the ``--guide`` flag)."""
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise ConfigError("--guide", text, "expected R_M,ANGLE_DEG,STIFFNESS_N_M")
+    try:
+        r, a, k = (float(p) for p in parts)
+    except ValueError as exc:
+        raise ConfigError("--guide", text, "expected three numbers") from exc
+    return r, a, k

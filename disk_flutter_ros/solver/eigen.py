@@ -1,0 +1,175 @@
+"""Complex eigenvalues of the spinning guided disk at one speed, with labels.
+
+Eigenvalues lambda = sigma + i omega (rad/s) of x' = A(Omega) x. Of every complex-conjugate
+pair only the member with omega > 0 is kept (the physical frequency); real eigenvalues
+(divergence, over-damped, rigid) are kept as they are.
+
+Labels: the dominant free-plate mode (n, s) by modal participation; the wave type from
+the travelling direction of the n-component (space-fixed frame) and the Krein energy sign:
+backward-travelling is BW; forward-travelling with positive energy is FW, with negative
+energy (a backward wave past its critical speed) RW; n = 0 is ST (standing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import scipy.linalg
+
+from ..errors import SolverError
+from ..vocabulary import Wave, mode_label
+from .system import DiskSystem
+
+FloatArray = npt.NDArray[np.float64]
+ComplexArray = npt.NDArray[np.complex128]
+
+#: |lambda| below this fraction of the largest plate frequency counts as a zero mode.
+ZERO_MODE_FRACTION = 1e-6
+#: Fraction of |v_n|^2 the travelling-direction measure must reach to call a wave.
+TRAVEL_FRACTION = 0.2
+#: Share of |q|^2 in flexible modes above which the label names a flexible mode.
+FLEXIBLE_SHARE = 0.25
+
+
+def rad_s_from_rpm(rpm: float) -> float:
+    return float(rpm) * np.pi / 30.0
+
+
+def rpm_from_rad_s(omega: float) -> float:
+    return float(omega) * 30.0 / np.pi
+
+
+def frequency_scale(system: DiskSystem) -> float:
+    """Largest free-plate angular frequency (rad/s): the scale for tolerances."""
+    return float(np.sqrt(np.max(system.plate_omega2)))
+
+
+def zero_mode_tolerance(system: DiskSystem) -> float:
+    return ZERO_MODE_FRACTION * frequency_scale(system)
+
+
+def physical_eigenvalues(lam: ComplexArray, tol: float) -> npt.NDArray[np.bool_]:
+    """Mask keeping one of each conjugate pair (omega > 0) and all real eigenvalues."""
+    return (lam.imag > tol) | (np.abs(lam.imag) <= tol)
+
+
+def eigenvalues(system: DiskSystem, omega: float) -> ComplexArray:
+    """All eigenvalues (rad/s) of the first-order system at speed ``omega`` (rad/s)."""
+    A = system.state_matrix(omega)
+    try:
+        return scipy.linalg.eigvals(A, overwrite_a=True, check_finite=False)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SolverError(f"eigenvalue solve failed at omega = {omega} rad/s: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class ModeSet:
+    """Labelled eigen-solution at one speed.
+
+    ``eigenvalues`` (rad/s) sorted by frequency; ``vectors[:, j]`` the modal-coordinate
+    part q of the right eigenvector j, normalised to unit 2-norm; ``n``, ``s``, ``wave``
+    the labels; ``energy`` the Krein energy sign (+1, -1, 0 for zero/real modes);
+    ``zero_mode`` marks rigid-body motions left free (|lambda| ~ 0).
+    """
+
+    speed_rad_s: float
+    eigenvalues: ComplexArray
+    vectors: ComplexArray
+    n: npt.NDArray[np.int64]
+    s: npt.NDArray[np.int64]
+    wave: tuple[Wave, ...]
+    energy: npt.NDArray[np.int64]
+    zero_mode: npt.NDArray[np.bool_]
+
+    @property
+    def speed_rpm(self) -> float:
+        return rpm_from_rad_s(self.speed_rad_s)
+
+    @property
+    def freq_hz(self) -> FloatArray:
+        return self.eigenvalues.imag / (2 * np.pi)
+
+    @property
+    def growth_rate_1_s(self) -> FloatArray:
+        return self.eigenvalues.real
+
+    def labels(self) -> list[str]:
+        return [mode_label(w, int(n), int(s)) for w, n, s in zip(self.wave, self.n, self.s,
+                                                               strict=True)]
+
+
+def classify(system: DiskSystem, omega: float, lam: ComplexArray, Q: ComplexArray,
+             tol: float) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], tuple[Wave, ...],
+                                  npt.NDArray[np.int64]]:
+    """Labels (n, s, wave, energy sign) of eigenpairs (columns of Q)."""
+    d = system.dofs
+    power = np.abs(Q) ** 2
+    keys = d.n * (d.s.max() + 1) + d.s
+    nkeys = int(keys.max()) + 1
+    part = np.zeros((nkeys, Q.shape[1]))
+    np.add.at(part, keys, power)
+    # Prefer the dominant flexible mode when it carries a real share of the motion: near a
+    # guided critical speed a flexible wave borrows rigid-body motion to meet the guides,
+    # and it is the flexible wave that the label should name.
+    flexible_key = np.zeros(nkeys, dtype=bool)
+    flexible_key[keys[system.plate_omega2 > 0]] = True
+    flex = np.where(flexible_key[:, None], part, 0.0)
+    use_flex = flex.sum(axis=0) >= FLEXIBLE_SHARE * part.sum(axis=0)
+    dom = np.where(use_flex, np.argmax(flex, axis=0), np.argmax(part, axis=0))
+    n_lab = dom // (d.s.max() + 1)
+    s_lab = dom % (d.s.max() + 1)
+    K = system.conservative_stiffness(omega)
+    energy = np.zeros(Q.shape[1], dtype=np.int64)
+    waves = []
+    for j in range(Q.shape[1]):
+        w = float(lam[j].imag)
+        v = Q[:, j]
+        if w > tol:
+            e = w * w * np.vdot(v, v).real + np.vdot(v, K @ v).real
+            energy[j] = 1 if e > 0 else -1
+        n = int(n_lab[j])
+        if n == 0:
+            waves.append(Wave.ST)
+            continue
+        c = v[(d.n == n) & (d.kind == 0)]
+        sn = v[(d.n == n) & (d.kind == 1)]
+        travel = float(np.sum(np.imag(np.conj(c) * sn)))
+        norm = float(np.sum(np.abs(c) ** 2 + np.abs(sn) ** 2))
+        if w <= tol or abs(travel) < TRAVEL_FRACTION * norm / 2:
+            waves.append(Wave.ST if w <= tol or omega == 0 else
+                         (Wave.RW if energy[j] < 0 else Wave.FW if w > n * omega else Wave.BW))
+        elif travel > 0:
+            waves.append(Wave.BW)
+        else:
+            waves.append(Wave.RW if energy[j] < 0 else Wave.FW)
+    return n_lab.astype(np.int64), s_lab.astype(np.int64), tuple(waves), energy
+
+
+def mode_set(system: DiskSystem, omega: float) -> ModeSet:
+    """Eigenvalues, eigenvectors and labels at speed ``omega`` (rad/s)."""
+    A = system.state_matrix(omega)
+    try:
+        lam, X = scipy.linalg.eig(A, overwrite_a=True, check_finite=False)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SolverError(f"eigen solve failed at omega = {omega} rad/s: {exc}") from exc
+    if not np.all(np.isfinite(lam)):
+        raise SolverError(f"non-finite eigenvalues at omega = {omega} rad/s")
+    tol = zero_mode_tolerance(system)
+    keep = physical_eigenvalues(lam, tol)
+    lam, X = lam[keep], X[: system.size, keep]
+    order = np.lexsort((lam.real, lam.imag))
+    lam, X = lam[order], X[:, order]
+    X = X / np.linalg.norm(X, axis=0, keepdims=True)
+    n, s, wave, energy = classify(system, omega, lam, X, tol)
+    return ModeSet(
+        speed_rad_s=float(omega),
+        eigenvalues=lam,
+        vectors=X,
+        n=n,
+        s=s,
+        wave=wave,
+        energy=energy,
+        zero_mode=np.abs(lam) <= tol,
+    )

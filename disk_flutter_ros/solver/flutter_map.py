@@ -1,0 +1,236 @@
+"""FlutterMap: the precomputed artefact the monitor queries, as versioned JSON.
+
+It carries the model it was computed for (and a hash of it), the tracked Campbell
+branches, critical speeds, instability zones, the interlacing check and warnings.
+Queries at a speed (rpm at the edge): predicted lines, zone membership, distance to the
+nearest zone or critical speed, and stable windows with a margin.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import MapError
+from .critical import CriticalSpeed, InterlacingCheck
+from .model import DiskModel
+from .tracking import Branch
+from .zones import Zone
+
+SCHEMA = "disk_flutter_ros/flutter_map"
+SCHEMA_VERSION = 1
+
+
+def model_hash(model: DiskModel) -> str:
+    """SHA-256 of the model's canonical JSON: identifies the disk a map was made for."""
+    text = json.dumps(model.to_dict(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class PredictedLine:
+    """A predicted spectral line at one speed."""
+
+    label: str
+    freq_hz: float
+    growth_rate_1_s: float
+
+
+@dataclass(frozen=True)
+class SpeedWindow:
+    """A stable speed interval [start_rpm, end_rpm]."""
+
+    start_rpm: float
+    end_rpm: float
+
+    def contains(self, rpm: float) -> bool:
+        return self.start_rpm <= rpm <= self.end_rpm
+
+    def clamp(self, rpm: float) -> float:
+        return min(max(rpm, self.start_rpm), self.end_rpm)
+
+
+@dataclass(frozen=True)
+class FlutterMap:
+    """Precomputed flutter map of one disk model (see module docstring)."""
+
+    model: DiskModel
+    max_rpm: float
+    natural_frequencies_hz: dict[str, float]
+    critical_speeds: tuple[CriticalSpeed, ...]
+    unguided_critical_speeds: tuple[CriticalSpeed, ...]
+    zones: tuple[Zone, ...]
+    branches: tuple[Branch, ...]
+    interlacing: InterlacingCheck
+    warnings: tuple[str, ...] = ()
+    eigen_solves: int = 0
+
+    # -- queries ------------------------------------------------------------------------
+    @property
+    def flutter_zones(self) -> tuple[Zone, ...]:
+        return tuple(z for z in self.zones if z.kind == "flutter")
+
+    @property
+    def divergence_zones(self) -> tuple[Zone, ...]:
+        return tuple(z for z in self.zones if z.kind == "divergence")
+
+    @property
+    def model_sha256(self) -> str:
+        return model_hash(self.model)
+
+    def predicted_lines(self, speed_rpm: float) -> list[PredictedLine]:
+        """Lines (Hz, labelled) at ``speed_rpm``, interpolated along the tracked branches."""
+        out = []
+        for b in self.branches:
+            if b.speed_rpm.size == 0 or not b.speed_rpm[0] <= speed_rpm <= b.speed_rpm[-1]:
+                continue
+            f = float(np.interp(speed_rpm, b.speed_rpm, b.freq_hz))
+            g = float(np.interp(speed_rpm, b.speed_rpm, b.growth_rate_1_s))
+            out.append(PredictedLine(b.label, f, g))
+        out.sort(key=lambda line: line.freq_hz)
+        return out
+
+    def zone_at(self, speed_rpm: float) -> Zone | None:
+        """The zone containing ``speed_rpm`` (the fastest-growing one if several), or None."""
+        inside = [z for z in self.zones if z.contains(speed_rpm)]
+        return max(inside, key=lambda z: z.max_growth_rate_1_s) if inside else None
+
+    def nearest_zone(self, speed_rpm: float) -> tuple[Zone | None, float]:
+        """The nearest zone and the distance to it in rpm (0 inside, inf without zones)."""
+        best: tuple[Zone | None, float] = (None, math.inf)
+        for z in self.zones:
+            d = max(z.start_rpm - speed_rpm, speed_rpm - z.end_rpm, 0.0)
+            if d < best[1]:
+                best = (z, d)
+        return best
+
+    def nearest_critical(self, speed_rpm: float) -> tuple[CriticalSpeed | None, float]:
+        """The nearest (guided) critical speed and the distance to it in rpm."""
+        best: tuple[CriticalSpeed | None, float] = (None, math.inf)
+        for c in self.critical_speeds:
+            d = abs(c.rpm - speed_rpm)
+            if d < best[1]:
+                best = (c, d)
+        return best
+
+    def safe_windows(self, margin_rpm: float, min_rpm: float = 0.0,
+                     max_rpm: float | None = None,
+                     critical_margin_rpm: float | None = None) -> list[SpeedWindow]:
+        """Stable speed windows inside [min_rpm, max_rpm], ``margin_rpm`` clear of every
+        zone (and ``critical_margin_rpm`` clear of every critical speed, if given).
+        The map's range bounds ``max_rpm``: beyond it nothing is known.
+        """
+        if margin_rpm < 0 or not math.isfinite(margin_rpm):
+            raise MapError(f"margin_rpm = {margin_rpm!r}: must be finite and >= 0")
+        hi = self.max_rpm if max_rpm is None else min(max_rpm, self.max_rpm)
+        blocked = [(z.start_rpm - margin_rpm, z.end_rpm + margin_rpm) for z in self.zones]
+        if critical_margin_rpm is not None:
+            blocked += [
+                (c.rpm - critical_margin_rpm, c.rpm + critical_margin_rpm)
+                for c in self.critical_speeds
+            ]
+        blocked.sort()
+        windows = []
+        cursor = min_rpm
+        for lo, up in blocked:
+            if lo > cursor:
+                windows.append(SpeedWindow(cursor, min(lo, hi)))
+            cursor = max(cursor, up)
+            if cursor >= hi:
+                break
+        if cursor < hi:
+            windows.append(SpeedWindow(cursor, hi))
+        return [w for w in windows if w.end_rpm > w.start_rpm]
+
+    # -- (de)serialisation -----------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema": SCHEMA,
+            "schema_version": SCHEMA_VERSION,
+            "model_sha256": self.model_sha256,
+            "disk": self.model.to_dict(),
+            "max_rpm": self.max_rpm,
+            "natural_frequencies_hz": dict(self.natural_frequencies_hz),
+            "critical_speeds_rpm": [c.to_dict() for c in self.critical_speeds],
+            "unguided_critical_speeds_rpm": [c.to_dict() for c in self.unguided_critical_speeds],
+            "flutter_zones": [z.to_dict() for z in self.flutter_zones],
+            "divergence_zones": [z.to_dict() for z in self.divergence_zones],
+            "interlacing": self.interlacing.to_dict(),
+            "warnings": list(self.warnings),
+            "eigen_solves": self.eigen_solves,
+            "branches": [b.to_dict() for b in self.branches],
+        }
+
+    @classmethod
+    def from_dict(cls, d: Any, source: str = "map") -> FlutterMap:
+        if not isinstance(d, dict):
+            raise MapError(f"{source}: not a JSON object")
+        if d.get("schema") != SCHEMA:
+            raise MapError(f"{source}: schema = {d.get('schema')!r}, expected {SCHEMA!r}")
+        if d.get("schema_version") != SCHEMA_VERSION:
+            raise MapError(
+                f"{source}: schema_version = {d.get('schema_version')!r}, this program reads "
+                f"{SCHEMA_VERSION}"
+            )
+        try:
+            model = DiskModel.from_dict(d["disk"])
+            if d["model_sha256"] != model_hash(model):
+                raise MapError(f"{source}: model_sha256 does not match the embedded disk model")
+
+            def crit(items: list[dict[str, Any]]) -> tuple[CriticalSpeed, ...]:
+                return tuple(
+                    CriticalSpeed(int(c["n"]), int(c["s"]), float(c["rpm"]) * math.pi / 30)
+                    for c in items
+                )
+
+            inter = d["interlacing"]
+            return cls(
+                model=model,
+                max_rpm=float(d["max_rpm"]),
+                natural_frequencies_hz={
+                    str(k): float(v) for k, v in d["natural_frequencies_hz"].items()
+                },
+                critical_speeds=crit(d["critical_speeds_rpm"]),
+                unguided_critical_speeds=crit(d["unguided_critical_speeds_rpm"]),
+                zones=tuple(
+                    sorted(
+                        (Zone.from_dict(z) for z in d["flutter_zones"] + d["divergence_zones"]),
+                        key=lambda z: z.start_rpm,
+                    )
+                ),
+                branches=tuple(Branch.from_dict(b) for b in d["branches"]),
+                interlacing=InterlacingCheck(
+                    first_critical_rpm=inter["first_critical_rpm"],
+                    bound_rpm=inter["bound_rpm"],
+                    constraints=int(inter["constraints"]),
+                    holds=bool(inter["holds"]),
+                ),
+                warnings=tuple(str(w) for w in d["warnings"]),
+                eigen_solves=int(d.get("eigen_solves", 0)),
+            )
+        except MapError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise MapError(f"{source}: malformed map ({type(exc).__name__}: {exc})") from exc
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> FlutterMap:
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as exc:
+            raise MapError(f"{p}: cannot read map file ({exc.strerror})") from exc
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise MapError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+        return cls.from_dict(data, source=str(p))

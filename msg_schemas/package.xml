@@ -1,0 +1,26 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>disk_flutter_msgs</name>
+  <version>0.1.0</version>
+  <description>
+    Messages of the disk_flutter_ros saw monitor: spindle speed, displacement-probe
+    frames, flutter status, safe-speed recommendation and live spectrum.
+    SI units inside; rpm and Hz appear only in fields whose name carries the unit.
+  </description>
+  <maintainer email="disk-flutter@example.com">disk_flutter_ros maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+
+  <depend>std_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>
