@@ -31,3 +31,50 @@ def mode_label(wave: Wave | str, n: int, s: int) -> str:
 def mode_key(n: int, s: int) -> str:
     """Key of a mode in JSON maps: ``"n,s"``, e.g. ``"2,0"``."""
     return f"{n},{s}"
+
+
+class State(str, Enum):
+    """Alarm state of the monitor (what the saw line sees)."""
+
+    OK = "OK"
+    APPROACHING = "APPROACHING"
+    FLUTTER = "FLUTTER"
+    LOCKED_IN = "LOCKED_IN"
+    RESONANCE = "RESONANCE"
+    STALE = "STALE"
+    SENSOR_FAULT = "SENSOR_FAULT"
+
+
+class Level(int, Enum):
+    """Diagnostic level, numerically equal to diagnostic_msgs/DiagnosticStatus levels."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+    STALE = 3
+
+
+#: The diagnostic level each state maps to. No data is never OK.
+STATE_LEVEL: dict[State, Level] = {
+    State.OK: Level.OK,
+    State.APPROACHING: Level.WARN,
+    State.RESONANCE: Level.WARN,
+    State.FLUTTER: Level.ERROR,
+    State.LOCKED_IN: Level.ERROR,
+    State.SENSOR_FAULT: Level.ERROR,
+    State.STALE: Level.STALE,
+}
+
+# -- ROS names (relative topics live in the saw's namespace) ---------------------------------
+DEFAULT_NAMESPACE = "/saw1"
+DEFAULT_SAW_ID = "saw1"
+NODE_NAME = "flutter_monitor"
+SIM_NODE_NAME = "saw_simulator"
+SPEED_TOPIC = "spindle_speed"  # disk_flutter_msgs/SpindleSpeed
+SPEED_RPM_TOPIC = "spindle_speed_rpm"  # std_msgs/Float64, rpm (lines that only have that)
+PROBE_TOPIC = "probes"  # disk_flutter_msgs/ProbeFrame
+STATUS_TOPIC = "flutter_status"  # disk_flutter_msgs/FlutterStatus, latched
+SAFE_SPEED_TOPIC = "safe_speed"  # disk_flutter_msgs/SafeSpeed, latched
+SPECTRUM_TOPIC = "spectrum"  # disk_flutter_msgs/Spectrum (optional)
+DIAGNOSTICS_TOPIC = "/diagnostics"  # diagnostic_msgs/DiagnosticArray
+CLOCK_TOPIC = "/clock"  # rosgraph_msgs/Clock

@@ -121,29 +121,31 @@ def classify(system: DiskSystem, omega: float, lam: ComplexArray, Q: ComplexArra
     n_lab = dom // (d.s.max() + 1)
     s_lab = dom % (d.s.max() + 1)
     K = system.conservative_stiffness(omega)
-    energy = np.zeros(Q.shape[1], dtype=np.int64)
+    w = lam.imag
+    # Krein energy sign of oscillating modes: omega^2 |v|^2 + v^H K v (M = I).
+    e = w * w * np.einsum("ij,ij->j", Q.conj(), Q).real
+    e += np.einsum("ij,ij->j", Q.conj(), K @ Q).real
+    energy = np.where(w > tol, np.where(e > 0, 1, -1), 0).astype(np.int64)
+    # Travelling direction of the labelled n: sum_s Im(conj(q_c) q_s) (< 0 forward).
+    pair = (d.kind == 0) & (d.n > 0)
+    cos_idx = np.flatnonzero(pair)
+    sin_idx = cos_idx + (d.s.max() + 1)
+    same = d.n[cos_idx][:, None] == n_lab[None, :]
+    c, sn = Q[cos_idx], Q[sin_idx]
+    travel = np.sum(np.where(same, np.imag(np.conj(c) * sn), 0.0), axis=0)
+    norm = np.sum(np.where(same, np.abs(c) ** 2 + np.abs(sn) ** 2, 0.0), axis=0)
+    clear = np.abs(travel) >= TRAVEL_FRACTION * norm / 2
     waves = []
     for j in range(Q.shape[1]):
-        w = float(lam[j].imag)
-        v = Q[:, j]
-        if w > tol:
-            e = w * w * np.vdot(v, v).real + np.vdot(v, K @ v).real
-            energy[j] = 1 if e > 0 else -1
-        n = int(n_lab[j])
-        if n == 0:
+        if n_lab[j] == 0 or w[j] <= tol or omega == 0.0:
             waves.append(Wave.ST)
-            continue
-        c = v[(d.n == n) & (d.kind == 0)]
-        sn = v[(d.n == n) & (d.kind == 1)]
-        travel = float(np.sum(np.imag(np.conj(c) * sn)))
-        norm = float(np.sum(np.abs(c) ** 2 + np.abs(sn) ** 2))
-        if w <= tol or abs(travel) < TRAVEL_FRACTION * norm / 2:
-            waves.append(Wave.ST if w <= tol or omega == 0 else
-                         (Wave.RW if energy[j] < 0 else Wave.FW if w > n * omega else Wave.BW))
-        elif travel > 0:
+        elif clear[j] and travel[j] > 0:
             waves.append(Wave.BW)
-        else:
+        elif clear[j]:
             waves.append(Wave.RW if energy[j] < 0 else Wave.FW)
+        else:  # standing-like mixture (guides pin it): classify by frequency and energy
+            waves.append(Wave.RW if energy[j] < 0 else
+                         Wave.FW if w[j] > n_lab[j] * omega else Wave.BW)
     return n_lab.astype(np.int64), s_lab.astype(np.int64), tuple(waves), energy
 
 

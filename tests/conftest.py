@@ -1,0 +1,24 @@
+"""Shared fixtures. The default disk's map is computed once per test session."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+# ROS hygiene for any test that starts rclpy (set before anything imports it).
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+@pytest.fixture(scope="session")
+def default_model():
+    from disk_flutter_ros.solver.diskfile import load_disk
+
+    return load_disk()
+
+
+@pytest.fixture(scope="session")
+def default_map(default_model):
+    from disk_flutter_ros.solver.analysis import compute_map
+
+    return compute_map(default_model)
