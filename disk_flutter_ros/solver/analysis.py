@@ -82,8 +82,9 @@ def compute_map(model: DiskModel, options: SweepOptions | None = None,
     sets = sweep(system, grid, progress)
     paths = track_paths(sets)
     branches = track(sets, paths)
-    zones, extra = find_zones(system, sets, paths, options.zones)
     max_rad_s = rad_s_from_rpm(top)
+    crit = critical_speeds(system, max_rad_s)
+    zones, extra = find_zones(system, sets, paths, [c.rpm for c in crit], options.zones)
     warnings = rigid_body_warnings(system)
     if any(z.open_end for z in zones):
         warnings.append(f"an instability zone reaches the end of the range ({top:g} rpm)")
@@ -96,7 +97,7 @@ def compute_map(model: DiskModel, options: SweepOptions | None = None,
         model=model,
         max_rpm=top,
         natural_frequencies_hz=natural,
-        critical_speeds=tuple(critical_speeds(system, max_rad_s)),
+        critical_speeds=tuple(crit),
         unguided_critical_speeds=tuple(critical_speeds(system, max_rad_s, guided=False)),
         zones=tuple(zones),
         branches=tuple(branches),

@@ -25,6 +25,8 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Gauss-Legendre points used for the radial integrals.
 QUADRATURE_POINTS = 64
+#: Nondimensional frequency lambda^2 below which a computed mode is a rigid-body mode.
+RIGID_LAMBDA2 = 1e-2
 
 
 @dataclass(frozen=True)
@@ -151,9 +153,10 @@ def build_basis(model: DiskModel) -> PlateBasis:
         M = 0.5 * (M + M.T)
         omega2, vecs = scipy.linalg.eigh(K, M, subset_by_index=(0, disc.nodal_circles))
         # Rigid-body modes (n = 0, 1; s = 0) come out at round-off level: they are exactly
-        # zero-frequency in the continuum, so clip the round-off (relative to the next mode).
-        scale = max(float(omega2[-1]), 1.0)
-        omega2 = np.where(omega2 < 1e-10 * scale, 0.0, omega2)
+        # zero-frequency in the continuum, so clip the round-off. Every flexible free-free
+        # mode has lambda^2 = omega b^2 sqrt(rho h / D) > 2.6 (the thin-ring n = 2 limit).
+        lambda2 = np.sqrt(np.abs(omega2) * rho_h / D) * g.outer_radius_m**2
+        omega2 = np.where(lambda2 < RIGID_LAMBDA2, 0.0, omega2)
         # Sign convention: R_ns(b) >= 0 so that labels and plots are reproducible.
         tip = radial.values(np.array([g.outer_radius_m])) @ vecs
         vecs = vecs * np.where(tip[0] < 0, -1.0, 1.0)

@@ -163,8 +163,12 @@ def _edge(growth: Callable[[float], float], lo: float, hi: float, tol: float) ->
 
     Brent's method on the signed growth rate: it stays bracketed (so it is never worse
     than bisection) and converges superlinearly where the growth rate crosses zero
-    smoothly (damped models).
+    smoothly (damped models). If ``lo`` is not clearly stable for this zone (another
+    zone's eigenvalue at a nearby frequency), the grid point ``hi`` is returned.
     """
+    g_lo, g_hi = growth(lo), growth(hi)
+    if not (g_lo < 0 < g_hi):
+        return hi
     return float(brentq(growth, lo, hi, xtol=tol, rtol=1e-12))
 
 
@@ -228,9 +232,30 @@ def _opposite_energy_crossings(sets: Sequence[ModeSet], branches_idx: list[list[
     return sorted(out)
 
 
+def _divergence_candidates(system: DiskSystem, critical_rpm: Sequence[float]) -> list[float]:
+    """Speeds inside intervals between consecutive critical speeds where det K(Omega) < 0.
+
+    A negative stiffness determinant means an odd number of negative stiffness directions,
+    which gyroscopic coupling cannot stabilise (Kelvin-Tait-Chetaev): the characteristic
+    polynomial det(lambda^2 I + lambda C + K) is negative at 0 and positive at infinity,
+    so a real positive eigenvalue (divergence) exists there, damped or not.
+    """
+    out = []
+    crit = sorted(set(round(c, 6) for c in critical_rpm))
+    for lo, hi in zip(crit[:-1], crit[1:], strict=True):
+        mid = 0.5 * (lo + hi)
+        sign, _ = np.linalg.slogdet(system.stiffness(rad_s_from_rpm(mid)))
+        if sign < 0:
+            out.extend([lo + 0.25 * (hi - lo), mid, lo + 0.75 * (hi - lo)])
+    return out
+
+
 def find_zones(system: DiskSystem, sets: Sequence[ModeSet], paths: list[list[int]],
+               critical_rpm: Sequence[float] = (),
                opts: ZoneOptions | None = None) -> tuple[list[Zone], int]:
     """Instability zones over the speed range of ``sets`` (a sweep grid in rpm).
+
+    ``critical_rpm``: the guided critical speeds, where divergence zones may open.
 
     Returns the zones sorted by start speed and the number of extra eigenvalue solves.
     """
@@ -244,15 +269,17 @@ def find_zones(system: DiskSystem, sets: Sequence[ModeSet], paths: list[list[int
     for k in _opposite_energy_crossings(sets, paths):
         if probe.unstable(grid[k]).size == 0 and probe.unstable(grid[k + 1]).size == 0:
             extra.extend(np.linspace(grid[k], grid[k + 1], opts.subgrid + 2)[1:-1].tolist())
+    extra.extend(_divergence_candidates(system, critical_rpm))
     speeds = sorted(set(grid) | set(extra))
     zones = []
     for ch in _chains(speeds, probe):
-        zones.append(_refine(ch, speeds, probe, opts))
+        zones.append(_refine(ch, speeds, sets, probe, opts))
     zones.sort(key=lambda z: z.start_rpm)
     return zones, probe.evaluations
 
 
-def _refine(ch: _Chain, speeds: list[float], probe: _Probe, opts: ZoneOptions) -> Zone:
+def _refine(ch: _Chain, speeds: list[float], sets: Sequence[ModeSet], probe: _Probe,
+            opts: ZoneOptions) -> Zone:
     i0 = speeds.index(ch.speeds[0])
     i1 = speeds.index(ch.speeds[-1])
     f0 = ch.lams[0].imag / (2 * np.pi)
@@ -271,7 +298,7 @@ def _refine(ch: _Chain, speeds: list[float], probe: _Probe, opts: ZoneOptions) -
             if lam is not None:
                 cand.append((float(x), lam))
     peak_rpm, peak = max(cand, key=lambda c: c[1].real)
-    modes = _meeting_modes(probe, start if not open_start else end, f0, open_start, opts)
+    modes = _meeting_modes(sets, end if open_start else start, f0, open_start)
     kind = DIVERGENCE if abs(peak.imag) <= probe.tol0 else FLUTTER
     return Zone(
         kind=kind,
@@ -286,15 +313,17 @@ def _refine(ch: _Chain, speeds: list[float], probe: _Probe, opts: ZoneOptions) -
     )
 
 
-def _meeting_modes(probe: _Probe, edge_rpm: float, f_hz: float, inside_side: bool,
-                   opts: ZoneOptions) -> tuple[str, ...]:
-    """Labels of the two eigenvalues nearest ``f_hz`` just outside the zone edge."""
-    step = 2 * opts.edge_tolerance_rpm
-    rpm = edge_rpm + step if inside_side else max(edge_rpm - step, 0.0)
-    ms = mode_set(probe.system, rad_s_from_rpm(rpm))
-    probe.evaluations += 1
-    ok = ~ms.zero_mode
-    idx = np.flatnonzero(ok)
+def _meeting_modes(sets: Sequence[ModeSet], edge_rpm: float, f_hz: float,
+                   after: bool) -> tuple[str, ...]:
+    """Labels of the two eigenvalues nearest ``f_hz`` at the labelled grid speed just
+    outside the zone edge (before it, or after it when ``after``): there the two modes
+    are still apart; at the edge itself their eigenvectors coalesce."""
+    grid = np.array([ms.speed_rpm for ms in sets])
+    outside = np.flatnonzero(grid > edge_rpm) if after else np.flatnonzero(grid < edge_rpm)
+    if outside.size == 0:
+        return ()
+    ms = sets[int(outside[0] if after else outside[-1])]
+    idx = np.flatnonzero(~ms.zero_mode)
     order = idx[np.argsort(np.abs(ms.freq_hz[idx] - f_hz))[:2]]
     labels = ms.labels()
     return tuple(sorted(labels[j] for j in order))
