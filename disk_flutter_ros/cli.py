@@ -32,12 +32,23 @@ class ProgressBar:
 def _add_disk_flags(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("disk (flags override the file)")
     g.add_argument("--disk", metavar="FILE", help="disk description (TOML); default: embedded")
-    for flag in ("inner-radius-m", "outer-radius-m", "thickness-m", "youngs-modulus-pa",
-                 "poisson-ratio", "density-kg-m3"):
+    for flag in (
+        "inner-radius-m",
+        "outer-radius-m",
+        "thickness-m",
+        "youngs-modulus-pa",
+        "poisson-ratio",
+        "density-kg-m3",
+    ):
         g.add_argument(f"--{flag}", type=float, metavar="X")
     g.add_argument("--no-guides", action="store_true", help="remove every guide pad")
-    g.add_argument("--guide", action="append", default=None, metavar="R_M,ANGLE_DEG,STIFFNESS_N_M",
-                   help="a point guide (repeatable; replaces the file's guides)")
+    g.add_argument(
+        "--guide",
+        action="append",
+        default=None,
+        metavar="R_M,ANGLE_DEG,STIFFNESS_N_M",
+        help="a point guide (repeatable; replaces the file's guides)",
+    )
 
 
 def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> Any:
@@ -136,12 +147,21 @@ def cmd_modes(args: argparse.Namespace) -> int:
             "growth_rate_1_s": float(g),
             "zero_mode": bool(z),
         }
-        for lab, n, s, w, f, g, z in zip(ms.labels(), ms.n, ms.s, ms.wave, ms.freq_hz,
-                                         ms.growth_rate_1_s, ms.zero_mode, strict=True)
+        for lab, n, s, w, f, g, z in zip(
+            ms.labels(),
+            ms.n,
+            ms.s,
+            ms.wave,
+            ms.freq_hz,
+            ms.growth_rate_1_s,
+            ms.zero_mode,
+            strict=True,
+        )
     ]
     if args.json:
-        json.dump({"speed_rpm": args.rpm, "modes": rows, "disk": model.to_dict()}, sys.stdout,
-                  indent=1)
+        json.dump(
+            {"speed_rpm": args.rpm, "modes": rows, "disk": model.to_dict()}, sys.stdout, indent=1
+        )
         sys.stdout.write("\n")
     else:
         sys.stdout.write(f"{model.name} at {args.rpm:g} rpm\n")

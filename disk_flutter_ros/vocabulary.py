@@ -5,10 +5,10 @@ Everything that more than one layer spells out lives here, once.
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import IntEnum, StrEnum
 
 
-class Wave(str, Enum):
+class Wave(StrEnum):
     """Kind of travelling wave a Campbell-diagram branch belongs to (space-fixed frame).
 
     FW: forward wave, frequency omega_ns + n*Omega.
@@ -33,7 +33,7 @@ def mode_key(n: int, s: int) -> str:
     return f"{n},{s}"
 
 
-class State(str, Enum):
+class State(StrEnum):
     """Alarm state of the monitor (what the saw line sees)."""
 
     OK = "OK"
@@ -45,7 +45,7 @@ class State(str, Enum):
     SENSOR_FAULT = "SENSOR_FAULT"
 
 
-class Level(int, Enum):
+class Level(IntEnum):
     """Diagnostic level, numerically equal to diagnostic_msgs/DiagnosticStatus levels."""
 
     OK = 0

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from disk_flutter_ros.solver.model import (
     Damping,
-    DiskModel,
     Discretisation,
+    DiskModel,
     EdgeLoads,
     Geometry,
     Guide,
@@ -40,6 +40,4 @@ def plate(
 
 
 def four_guides(k: float = 5e5, c: float = 0.0) -> tuple[Guide, ...]:
-    return tuple(
-        Guide(r, ang, k, c) for ang in (-10.0, 10.0) for r in (0.265, 0.2)
-    )
+    return tuple(Guide(r, ang, k, c) for ang in (-10.0, 10.0) for r in (0.265, 0.2))

@@ -7,6 +7,7 @@ import pytest
 
 from disk_flutter_ros.solver.basis import build_basis
 from disk_flutter_ros.solver.stress import centrifugal_stress, edge_load_stress
+
 from reference_plates import (
     LEISSA_FREE_CIRCULAR_PLATE_NU033,
     annular_free_free_lambda2,

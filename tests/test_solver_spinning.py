@@ -12,6 +12,7 @@ from disk_flutter_ros.solver.eigen import eigenvalues, mode_set, rad_s_from_rpm
 from disk_flutter_ros.solver.model import Guide
 from disk_flutter_ros.solver.system import assemble
 from disk_flutter_ros.vocabulary import Wave
+
 from solver_helpers import four_guides, plate
 
 
@@ -134,13 +135,16 @@ def test_first_critical_speed_is_the_unguided_n2_one_until_five_constraints():
     unguided = critical_speeds(assemble(plate(N=6, S=2)), top, guided=False)
     w20 = unguided[0].rpm
     for k in (1e3, 1e9):
-        three = assemble(plate(guides=tuple(Guide(0.26, a, k) for a in (-40.0, 0.0, 40.0)),
-                               N=6, S=2))
+        three = assemble(
+            plate(guides=tuple(Guide(0.26, a, k) for a in (-40.0, 0.0, 40.0)), N=6, S=2)
+        )
         c = interlacing_check(three, top)
         assert c.first_critical_rpm == pytest.approx(w20, rel=1e-7)
         assert c.bound_rpm == pytest.approx(w20, rel=1e-9)
-    six = tuple(Guide(0.26 - 0.05 * (i % 2), a, 1e9) for i, a in
-                enumerate((-100.0, -60.0, -20.0, 20.0, 60.0, 100.0)))
+    six = tuple(
+        Guide(0.26 - 0.05 * (i % 2), a, 1e9)
+        for i, a in enumerate((-100.0, -60.0, -20.0, 20.0, 60.0, 100.0))
+    )
     c = interlacing_check(assemble(plate(guides=six, N=6, S=2)), top)
     assert c.constraints == 6
     assert c.first_critical_rpm > 1.01 * w20

@@ -12,6 +12,7 @@ from disk_flutter_ros.solver.eigen import eigenvalues, mode_set, rad_s_from_rpm
 from disk_flutter_ros.solver.model import Guide
 from disk_flutter_ros.solver.sensitivity import edge_load_power, edge_load_sensitivity
 from disk_flutter_ros.solver.system import assemble
+
 from solver_helpers import four_guides, plate
 
 
@@ -23,8 +24,7 @@ def max_growth(system, rpm, f_hz=None, link_hz=3.0):
     return float(np.max(lam.real, initial=-np.inf))
 
 
-def test_default_disk_has_zones_whose_edges_hold_to_a_tenth_of_an_rpm(default_map,
-                                                                       default_model):
+def test_default_disk_has_zones_whose_edges_hold_to_a_tenth_of_an_rpm(default_map, default_model):
     system = assemble(default_model)
     closed = [z for z in default_map.flutter_zones if not z.open_start and not z.open_end]
     assert closed, "the default disk must have at least one complete flutter zone"
@@ -35,8 +35,7 @@ def test_default_disk_has_zones_whose_edges_hold_to_a_tenth_of_an_rpm(default_ma
         assert max_growth(system, z.start_rpm + 0.1, f) > 1e-6
         assert max_growth(system, z.end_rpm - 0.1, f) > 1e-6
         assert max_growth(system, z.end_rpm + 0.1, f) <= 1e-6
-        assert max_growth(system, z.peak_rpm, f) == pytest.approx(z.max_growth_rate_1_s,
-                                                                  rel=1e-6)
+        assert max_growth(system, z.peak_rpm, f) == pytest.approx(z.max_growth_rate_1_s, rel=1e-6)
         assert len(z.modes) == 2
 
 
@@ -111,10 +110,12 @@ def test_edge_load_sensitivity_equals_finite_differences(rpm):
     for edge, field in (("outer", "d_outer"), ("inner", "d_inner")):
         kw_plus = {"outer_pa": p0 + h} if edge == "outer" else {"outer_pa": p0, "inner_pa": h}
         kw_minus = {"outer_pa": p0 - h} if edge == "outer" else {"outer_pa": p0, "inner_pa": -h}
-        lp = eigenvalues(assemble(plate(guides=four_guides(2e5, 5.0), zeta=0.005, N=4, S=1,
-                                        **kw_plus)), om)
-        lm = eigenvalues(assemble(plate(guides=four_guides(2e5, 5.0), zeta=0.005, N=4, S=1,
-                                        **kw_minus)), om)
+        lp = eigenvalues(
+            assemble(plate(guides=four_guides(2e5, 5.0), zeta=0.005, N=4, S=1, **kw_plus)), om
+        )
+        lm = eigenvalues(
+            assemble(plate(guides=four_guides(2e5, 5.0), zeta=0.005, N=4, S=1, **kw_minus)), om
+        )
         checked = 0
         for lam, d in zip(sens.eigenvalues, getattr(sens, field), strict=True):
             if lam.imag <= 1.0:
@@ -142,8 +143,10 @@ def brute_force_power(system, lam, q, samples=720, steps=64):
     h = g.thickness_m
     period = 2 * np.pi / lam.imag
     total = 0.0
-    for r_e, p, sign in ((g.inner_radius_m, system.model.edge_loads.inner_traction_pa, -1),
-                         (g.outer_radius_m, system.model.edge_loads.outer_traction_pa, 1)):
+    for r_e, p, sign in (
+        (g.inner_radius_m, system.model.edge_loads.inner_traction_pa, -1),
+        (g.outer_radius_m, system.model.edge_loads.outer_traction_pa, 1),
+    ):
         thetas = np.linspace(0, 2 * np.pi, samples, endpoint=False)
         W = np.array([system.displacement(q, r_e, t) for t in thetas])
         Wr = np.array([np.dot(system.shape_vector(r_e, t, 1), q) for t in thetas])

@@ -32,11 +32,13 @@ def plot_campbell(fmap: FlutterMap, path: str | Path, max_freq_hz: float | None 
         if b.speed_rpm.size < 2:
             continue
         wave = b.label.split("(")[0]
-        ax.plot(b.speed_rpm, b.freq_hz, _STYLE.get(wave, "-"), color=cmap(b.n % 10),
-                lw=1.2, alpha=0.9)
+        ax.plot(
+            b.speed_rpm, b.freq_hz, _STYLE.get(wave, "-"), color=cmap(b.n % 10), lw=1.2, alpha=0.9
+        )
     for z in fmap.zones:
-        ax.axvspan(z.start_rpm, z.end_rpm, color="red" if z.kind == "flutter" else "grey",
-                   alpha=0.18, lw=0)
+        ax.axvspan(
+            z.start_rpm, z.end_rpm, color="red" if z.kind == "flutter" else "grey", alpha=0.18, lw=0
+        )
         ax.plot([z.peak_rpm], [z.frequency_hz], "rx", ms=6)
     seen = set()
     for c in fmap.critical_speeds:

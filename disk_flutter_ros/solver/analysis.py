@@ -46,8 +46,9 @@ def speed_grid(max_rpm: float, step_rpm: float) -> np.ndarray:
     return np.linspace(0.0, max_rpm, count)
 
 
-def sweep(system: DiskSystem, speeds_rpm: np.ndarray,
-          progress: Progress | None = None) -> list[ModeSet]:
+def sweep(
+    system: DiskSystem, speeds_rpm: np.ndarray, progress: Progress | None = None
+) -> list[ModeSet]:
     """Labelled eigen-solutions at each speed (rpm)."""
     out = []
     for i, rpm in enumerate(speeds_rpm):
@@ -70,8 +71,12 @@ def rigid_body_warnings(system: DiskSystem) -> list[str]:
     ]
 
 
-def compute_map(model: DiskModel, options: SweepOptions | None = None,
-                progress: Progress | None = None, max_rpm: float | None = None) -> FlutterMap:
+def compute_map(
+    model: DiskModel,
+    options: SweepOptions | None = None,
+    progress: Progress | None = None,
+    max_rpm: float | None = None,
+) -> FlutterMap:
     """Compute the flutter map of ``model`` from 0 to ``max_rpm`` (default: the model's)."""
     options = options or SweepOptions()
     top = model.speed.max_speed_rpm if max_rpm is None else float(max_rpm)

@@ -60,7 +60,7 @@ class LegendreRadialBasis:
     def values(self, r: npt.ArrayLike, derivative: int = 0) -> FloatArray:
         """Matrix [len(r), size] of d^k P_j / dr^k at r (k = 0, 1, 2)."""
         x = (2.0 * np.atleast_1d(np.asarray(r, dtype=float)) - self.a - self.b) / (self.b - self.a)
-        vander = legendre.legvander(x, self.size - 1)
+        vander = np.asarray(legendre.legvander(x, self.size - 1), dtype=np.float64)
         return vander if derivative == 0 else vander @ self._derivative[derivative]
 
 
@@ -106,8 +106,9 @@ def angular_factor(n: int) -> float:
     return 2.0 * np.pi if n == 0 else np.pi
 
 
-def _bending_stiffness(P: FloatArray, P1: FloatArray, P2: FloatArray, r: FloatArray,
-                       w: FloatArray, n: int, nu: float) -> FloatArray:
+def _bending_stiffness(
+    P: FloatArray, P1: FloatArray, P2: FloatArray, r: FloatArray, w: FloatArray, n: int, nu: float
+) -> FloatArray:
     """Bending energy bilinear form per unit D and c_n, in the Legendre basis."""
     rr = r[:, None]
     lap = P2 + P1 / rr - n * n * P / rr**2
@@ -120,8 +121,9 @@ def _bending_stiffness(P: FloatArray, P1: FloatArray, P2: FloatArray, r: FloatAr
     return 0.5 * (K + K.T)
 
 
-def membrane_stiffness(basis: PlateBasis, n: int, sigma_r: FloatArray,
-                       sigma_t: FloatArray) -> FloatArray:
+def membrane_stiffness(
+    basis: PlateBasis, n: int, sigma_r: FloatArray, sigma_t: FloatArray
+) -> FloatArray:
     """Modal stiffness of an in-plane stress field for nodal number n.
 
     ``sigma_r``, ``sigma_t`` (Pa) are given at ``basis.quadrature.r``. Returns the

@@ -91,8 +91,9 @@ def _pencil_roots(K0: FloatArray, B: FloatArray, max_mu: float) -> tuple[FloatAr
     return np.sqrt(mu.real[ok][order]), np.real(vecs[:, ok][:, order])
 
 
-def critical_speeds(system: DiskSystem, max_speed_rad_s: float,
-                    guided: bool = True) -> list[CriticalSpeed]:
+def critical_speeds(
+    system: DiskSystem, max_speed_rad_s: float, guided: bool = True
+) -> list[CriticalSpeed]:
     """Critical speeds up to ``max_speed_rad_s`` (every root, cos/sin pairs both listed).
 
     With ``guided=False`` the guides are ignored and rigid-body modes (critical at every
@@ -117,8 +118,11 @@ def critical_speeds(system: DiskSystem, max_speed_rad_s: float,
         key = d.n * (d.s.max() + 1) + d.s
         part = np.bincount(key, weights=weight)
         k = int(np.argmax(part))
-        out.append(CriticalSpeed(n=int(k // (d.s.max() + 1)), s=int(k % (d.s.max() + 1)),
-                                 speed_rad_s=float(w)))
+        out.append(
+            CriticalSpeed(
+                n=int(k // (d.s.max() + 1)), s=int(k % (d.s.max() + 1)), speed_rad_s=float(w)
+            )
+        )
     return out
 
 

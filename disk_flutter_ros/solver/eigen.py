@@ -96,13 +96,14 @@ class ModeSet:
         return self.eigenvalues.real
 
     def labels(self) -> list[str]:
-        return [mode_label(w, int(n), int(s)) for w, n, s in zip(self.wave, self.n, self.s,
-                                                               strict=True)]
+        return [
+            mode_label(w, int(n), int(s)) for w, n, s in zip(self.wave, self.n, self.s, strict=True)
+        ]
 
 
-def classify(system: DiskSystem, omega: float, lam: ComplexArray, Q: ComplexArray,
-             tol: float) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], tuple[Wave, ...],
-                                  npt.NDArray[np.int64]]:
+def classify(
+    system: DiskSystem, omega: float, lam: ComplexArray, Q: ComplexArray, tol: float
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], tuple[Wave, ...], npt.NDArray[np.int64]]:
     """Labels (n, s, wave, energy sign) of eigenpairs (columns of Q)."""
     d = system.dofs
     power = np.abs(Q) ** 2
@@ -144,8 +145,9 @@ def classify(system: DiskSystem, omega: float, lam: ComplexArray, Q: ComplexArra
         elif clear[j]:
             waves.append(Wave.RW if energy[j] < 0 else Wave.FW)
         else:  # standing-like mixture (guides pin it): classify by frequency and energy
-            waves.append(Wave.RW if energy[j] < 0 else
-                         Wave.FW if w[j] > n_lab[j] * omega else Wave.BW)
+            waves.append(
+                Wave.RW if energy[j] < 0 else Wave.FW if w[j] > n_lab[j] * omega else Wave.BW
+            )
     return n_lab.astype(np.int64), s_lab.astype(np.int64), tuple(waves), energy
 
 

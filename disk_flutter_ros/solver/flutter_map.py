@@ -119,9 +119,13 @@ class FlutterMap:
                 best = (c, d)
         return best
 
-    def safe_windows(self, margin_rpm: float, min_rpm: float = 0.0,
-                     max_rpm: float | None = None,
-                     critical_margin_rpm: float | None = None) -> list[SpeedWindow]:
+    def safe_windows(
+        self,
+        margin_rpm: float,
+        min_rpm: float = 0.0,
+        max_rpm: float | None = None,
+        critical_margin_rpm: float | None = None,
+    ) -> list[SpeedWindow]:
         """Stable speed windows inside [min_rpm, max_rpm], ``margin_rpm`` clear of every
         zone (and ``critical_margin_rpm`` clear of every critical speed, if given).
         The map's range bounds ``max_rpm``: beyond it nothing is known.

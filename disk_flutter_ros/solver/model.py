@@ -301,7 +301,8 @@ class DiskModel:
             "discretisation": Discretisation,
         }
         extra = {
-            key: _build(kind, data[key], f"{key}.", ()) for key, kind in optional.items()
+            key: _build(kind, data[key], f"{key}.", ())
+            for key, kind in optional.items()
             if key in data
         }
         return cls(

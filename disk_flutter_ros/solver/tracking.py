@@ -101,7 +101,9 @@ def track_paths(sets: Sequence[ModeSet]) -> list[list[int]]:
             for i, b in enumerate(alive):
                 j2 = paths[b][k - 2]
                 if j2 >= 0:
-                    pred[i] = lam_prev[i] + (lam_prev[i] - _fold(sets[k - 2].eigenvalues[j2:j2+1])[0])
+                    pred[i] = lam_prev[i] + (
+                        lam_prev[i] - _fold(sets[k - 2].eigenvalues[j2 : j2 + 1])[0]
+                    )
         sub_prev = ModeSet(
             speed_rad_s=prev.speed_rad_s,
             eigenvalues=lam_prev,
@@ -139,8 +141,7 @@ def _branch(sets: Sequence[ModeSet], path: list[int]) -> Branch:
     ks = [k for k, j in enumerate(path) if j >= 0]
     lam = np.array([sets[k].eigenvalues[path[k]] for k in ks])
     points = [
-        (int(sets[k].n[path[k]]), int(sets[k].s[path[k]]), sets[k].wave[path[k]].value)
-        for k in ks
+        (int(sets[k].n[path[k]]), int(sets[k].s[path[k]]), sets[k].wave[path[k]].value) for k in ks
     ]
     # The branch is named by its most frequent (n, s); its wave type by the most frequent
     # travelling label of that (n, s) (a BW turning RW keeps the name it had most).

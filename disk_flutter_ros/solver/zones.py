@@ -9,6 +9,7 @@ than the grid step could hide) is scanned on a finer sub-grid.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -20,13 +21,11 @@ from scipy.optimize import brentq
 from .eigen import (
     ModeSet,
     eigenvalues,
-    mode_set,
     physical_eigenvalues,
     rad_s_from_rpm,
     zero_mode_tolerance,
 )
 from .system import DiskSystem
-from .tracking import Branch
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -188,10 +187,10 @@ def _chains(grid: Sequence[float], probe: _Probe) -> list[_Chain]:
         for ch in open_chains:
             f_prev = ch.lams[-1].imag / (2 * np.pi)
             best = None
-            for j, l in enumerate(lam):
+            for j, lv in enumerate(lam):
                 if j in used:
                     continue
-                df = abs(l.imag / (2 * np.pi) - f_prev)
+                df = abs(lv.imag / (2 * np.pi) - f_prev)
                 if df <= max(probe.opts.frequency_link_hz, 0.25 * abs(f_prev)) and (
                     best is None or df < best[0]
                 ):
@@ -201,17 +200,16 @@ def _chains(grid: Sequence[float], probe: _Probe) -> list[_Chain]:
                 ch.speeds.append(rpm)
                 ch.lams.append(complex(lam[best[1]]))
                 still_open.append(ch)
-        for j, l in enumerate(lam):
+        for j, lv in enumerate(lam):
             if j not in used:
-                ch = _Chain([rpm], [complex(l)])
+                ch = _Chain([rpm], [complex(lv)])
                 chains.append(ch)
                 still_open.append(ch)
         open_chains = still_open
     return chains
 
 
-def _opposite_energy_crossings(sets: Sequence[ModeSet], branches_idx: list[list[int]]
-                               ) -> list[int]:
+def _opposite_energy_crossings(sets: Sequence[ModeSet], branches_idx: list[list[int]]) -> list[int]:
     """Grid intervals k (between k and k+1) where opposite-energy branches swap order."""
     out = set()
     for k in range(len(sets) - 1):
@@ -220,7 +218,7 @@ def _opposite_energy_crossings(sets: Sequence[ModeSet], branches_idx: list[list[
         for i, (i0, i1) in enumerate(pairs):
             if a.energy[i0] == 0 or a.energy[i0] != b.energy[i1]:
                 continue
-            for j0, j1 in pairs[i + 1:]:
+            for j0, j1 in pairs[i + 1 :]:
                 if a.energy[j0] == 0 or a.energy[j0] != b.energy[j1]:
                     continue
                 if a.energy[i0] == a.energy[j0]:
@@ -242,7 +240,7 @@ def _divergence_candidates(system: DiskSystem, critical_rpm: Sequence[float]) ->
     """
     out = []
     crit = sorted(set(round(c, 6) for c in critical_rpm))
-    for lo, hi in zip(crit[:-1], crit[1:], strict=True):
+    for lo, hi in itertools.pairwise(crit):
         mid = 0.5 * (lo + hi)
         sign, _ = np.linalg.slogdet(system.stiffness(rad_s_from_rpm(mid)))
         if sign < 0:
@@ -250,9 +248,13 @@ def _divergence_candidates(system: DiskSystem, critical_rpm: Sequence[float]) ->
     return out
 
 
-def find_zones(system: DiskSystem, sets: Sequence[ModeSet], paths: list[list[int]],
-               critical_rpm: Sequence[float] = (),
-               opts: ZoneOptions | None = None) -> tuple[list[Zone], int]:
+def find_zones(
+    system: DiskSystem,
+    sets: Sequence[ModeSet],
+    paths: list[list[int]],
+    critical_rpm: Sequence[float] = (),
+    opts: ZoneOptions | None = None,
+) -> tuple[list[Zone], int]:
     """Instability zones over the speed range of ``sets`` (a sweep grid in rpm).
 
     ``critical_rpm``: the guided critical speeds, where divergence zones may open.
@@ -278,18 +280,29 @@ def find_zones(system: DiskSystem, sets: Sequence[ModeSet], paths: list[list[int
     return zones, probe.evaluations
 
 
-def _refine(ch: _Chain, speeds: list[float], sets: Sequence[ModeSet], probe: _Probe,
-            opts: ZoneOptions) -> Zone:
+def _refine(
+    ch: _Chain, speeds: list[float], sets: Sequence[ModeSet], probe: _Probe, opts: ZoneOptions
+) -> Zone:
     i0 = speeds.index(ch.speeds[0])
     i1 = speeds.index(ch.speeds[-1])
     f0 = ch.lams[0].imag / (2 * np.pi)
     f1 = ch.lams[-1].imag / (2 * np.pi)
     open_start = i0 == 0
     open_end = i1 == len(speeds) - 1
-    start = speeds[0] if open_start else _edge(
-        lambda x: probe.growth_near(x, f0), speeds[i0 - 1], speeds[i0], opts.edge_tolerance_rpm)
-    end = speeds[-1] if open_end else _edge(
-        lambda x: probe.growth_near(x, f1), speeds[i1 + 1], speeds[i1], opts.edge_tolerance_rpm)
+    start = (
+        speeds[0]
+        if open_start
+        else _edge(
+            lambda x: probe.growth_near(x, f0), speeds[i0 - 1], speeds[i0], opts.edge_tolerance_rpm
+        )
+    )
+    end = (
+        speeds[-1]
+        if open_end
+        else _edge(
+            lambda x: probe.growth_near(x, f1), speeds[i1 + 1], speeds[i1], opts.edge_tolerance_rpm
+        )
+    )
     # Peak growth: the chain's samples plus a few points inside narrow zones.
     cand = list(zip(ch.speeds, ch.lams, strict=True))
     if len(cand) < 4:
@@ -313,8 +326,9 @@ def _refine(ch: _Chain, speeds: list[float], sets: Sequence[ModeSet], probe: _Pr
     )
 
 
-def _meeting_modes(sets: Sequence[ModeSet], edge_rpm: float, f_hz: float,
-                   after: bool) -> tuple[str, ...]:
+def _meeting_modes(
+    sets: Sequence[ModeSet], edge_rpm: float, f_hz: float, after: bool
+) -> tuple[str, ...]:
     """Labels of the two eigenvalues nearest ``f_hz`` at the labelled grid speed just
     outside the zone edge (before it, or after it when ``after``): there the two modes
     are still apart; at the edge itself their eigenvectors coalesce."""
