@@ -48,6 +48,12 @@ _TRACTION_UNITS = {"mpa": 1e6, "kpa": 1e3, "pa": 1.0}
 _KINDS = ("hold", "ramp", "cut")
 
 
+def _fmt(x: float) -> str:
+    """Shortest text that reads back as exactly ``x``."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
+
+
 @dataclass(frozen=True)
 class Segment:
     """One profile segment.
@@ -70,11 +76,12 @@ class Segment:
     traction_pa: float = 0.0
 
     def to_text(self) -> str:
+        """The segment in the profile language (exact: floats in shortest round-trip form)."""
         if self.kind == "hold":
-            return f"hold {self.start_rpm:g} {self.duration_s:g}s"
+            return f"hold {_fmt(self.start_rpm)} {_fmt(self.duration_s)}s"
         if self.kind == "ramp":
-            return f"ramp {self.start_rpm:g} {self.end_rpm:g} {self.duration_s:g}s"
-        return f"cut {self.duration_s:g}s {self.traction_pa:g}"
+            return f"ramp {_fmt(self.start_rpm)} {_fmt(self.end_rpm)} {_fmt(self.duration_s)}s"
+        return f"cut {_fmt(self.duration_s)}s {_fmt(self.traction_pa)}"
 
 
 @dataclass(frozen=True)
