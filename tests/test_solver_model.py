@@ -92,11 +92,11 @@ def test_disk_file_errors_name_the_file(tmp_path):
         load_disk(tmp_path / "missing.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("[geometry\n")
-    with pytest.raises(DiskFileError, match="bad.toml"):
+    with pytest.raises(DiskFileError, match=r"bad\.toml"):
         load_disk(bad)
     wrong = tmp_path / "wrong.toml"
     wrong.write_text("[geometry]\ninner_radius_m = 0.1\nouter_radius_m = 0.05\n")
-    with pytest.raises(ConfigError, match="wrong.toml"):
+    with pytest.raises(ConfigError, match=r"wrong\.toml"):
         load_disk(wrong)
 
 
@@ -152,7 +152,7 @@ def test_map_queries(default_map):
     assert default_map.zone_at(z.start_rpm - 1.0) != z
     zone, dist = default_map.nearest_zone(z.start_rpm - 50.0)
     assert zone == z and dist == pytest.approx(50.0)
-    crit, d = default_map.nearest_critical(default_map.critical_speeds[0].rpm + 3.0)
+    _, d = default_map.nearest_critical(default_map.critical_speeds[0].rpm + 3.0)
     assert d == pytest.approx(3.0, abs=1e-6)
     windows = default_map.safe_windows(margin_rpm=30.0, min_rpm=500.0, max_rpm=2900.0)
     for w in windows:
