@@ -144,6 +144,11 @@ class SpeedProfile:
         tractions = np.array([s.traction_pa for s in self.segments])
         return tractions[self.segment_index(t_s)]
 
+    def cutting(self, t_s: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        """Whether a ``cut`` segment is running at times ``t_s`` (s)."""
+        kinds = np.array([s.kind == "cut" for s in self.segments])
+        return kinds[self.segment_index(t_s)]
+
     def to_text(self) -> str:
         """The profile in the profile language (parses back to an equal profile)."""
         return "; ".join(s.to_text() for s in self.segments)

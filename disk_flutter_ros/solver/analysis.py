@@ -33,7 +33,7 @@ class SweepOptions:
     zones: tolerances of the zone search (edges are bisected, not read off the grid).
     """
 
-    grid_step_rpm: float = 40.0
+    grid_step_rpm: float = 60.0
     zones: ZoneOptions = field(default_factory=ZoneOptions)
 
     def __post_init__(self) -> None:

@@ -94,67 +94,53 @@ class ZoneOptions:
     growth_tolerance_1_s: sigma above this is unstable (1/s); the undamped model's
         round-off is ~1e-11 1/s.
     edge_tolerance_rpm: zone edges are bracketed to this width.
-    frequency_link_hz: unstable eigenvalues on neighbouring speeds closer than
-        max(this, 25 %) in frequency belong to the same zone.
-    subgrid: points of the finer scan where opposite-energy branches cross.
+    subgrid: extra points around each crossing of opposite-energy branches.
     """
 
     growth_tolerance_1_s: float = 1e-6
-    edge_tolerance_rpm: float = 0.05
-    frequency_link_hz: float = 3.0
-    subgrid: int = 6
+    edge_tolerance_rpm: float = 0.1
+    subgrid: int = 2
 
 
 class _Probe:
-    """Cached eigenvalue evaluations: unstable (sigma, freq) pairs at a speed in rpm."""
+    """Cached eigenvalue evaluations at speeds in rpm (physical, non-zero eigenvalues)."""
 
     def __init__(self, system: DiskSystem, opts: ZoneOptions) -> None:
         self.system, self.opts = system, opts
         self.tol0 = zero_mode_tolerance(system)
         self.evaluations = 0
-        self._cache: dict[float, npt.NDArray[np.complex128]] = {}
         self._all: dict[float, npt.NDArray[np.complex128]] = {}
 
-    def unstable(self, rpm: float) -> npt.NDArray[np.complex128]:
-        if rpm not in self._cache:
+    def all(self, rpm: float) -> npt.NDArray[np.complex128]:
+        if rpm not in self._all:
             lam = eigenvalues(self.system, rad_s_from_rpm(rpm))
             self.evaluations += 1
             lam = lam[physical_eigenvalues(lam, self.tol0)]
             self._all[rpm] = lam[np.abs(lam) > self.tol0]
-            lam = lam[(lam.real > self.opts.growth_tolerance_1_s) & (np.abs(lam) > self.tol0)]
-            self._cache[rpm] = lam
-        return self._cache[rpm]
+        return self._all[rpm]
+
+    def unstable(self, rpm: float) -> npt.NDArray[np.complex128]:
+        lam = self.all(rpm)
+        return lam[lam.real > self.opts.growth_tolerance_1_s]
 
     def from_modeset(self, ms: ModeSet) -> None:
-        lam = ms.eigenvalues[~ms.zero_mode]
-        self._all[ms.speed_rpm] = lam
-        self._cache[ms.speed_rpm] = lam[lam.real > self.opts.growth_tolerance_1_s]
+        self._all[ms.speed_rpm] = ms.eigenvalues[~ms.zero_mode]
 
-    def growth_near(self, rpm: float, f_hz: float) -> float:
-        """Signed growth rate above the tolerance of the eigenvalue linked to ``f_hz``.
+    def continuation(self, rpm: float, f_hz: float) -> complex:
+        """The eigenvalue at ``rpm`` nearest in frequency to ``f_hz`` (the branch's
+        continuation), stable or not."""
+        lam = self.all(rpm)
+        return complex(lam[_nearest(lam, f_hz)])
 
-        Positive when the zone is present at ``rpm``; otherwise the (negative) margin of
-        the nearest-in-frequency eigenvalue, or -tolerance.
-        """
-        lam = self.near(rpm, f_hz)
-        if lam is not None:
-            return lam.real - self.opts.growth_tolerance_1_s
-        allv = self._all.get(rpm)
-        if allv is None or allv.size == 0:
-            return -self.opts.growth_tolerance_1_s
-        j = int(np.argmin(np.abs(allv.imag / (2 * np.pi) - f_hz)))
-        return min(float(allv[j].real), 0.0) - self.opts.growth_tolerance_1_s
+    def growth_along(self, x0: float, f0: float, x1: float, f1: float) -> Callable[[float], float]:
+        """Signed growth (minus the tolerance) of the branch running from (x0, f0) to
+        (x1, f1), followed by linear interpolation of its frequency."""
 
-    def near(self, rpm: float, f_hz: float) -> complex | None:
-        """The unstable eigenvalue at ``rpm`` linked to frequency ``f_hz``, if any."""
-        lam = self.unstable(rpm)
-        if lam.size == 0:
-            return None
-        f = lam.imag / (2 * np.pi)
-        d = np.abs(f - f_hz)
-        j = int(np.argmin(d))
-        link = max(self.opts.frequency_link_hz, 0.25 * abs(f_hz))
-        return complex(lam[j]) if d[j] <= link else None
+        def g(x: float) -> float:
+            f = f0 + (f1 - f0) * (x - x0) / (x1 - x0) if x1 != x0 else f0
+            return self.continuation(x, f).real - self.opts.growth_tolerance_1_s
+
+        return g
 
 
 def _edge(growth: Callable[[float], float], lo: float, hi: float, tol: float) -> float:
@@ -171,63 +157,99 @@ def _edge(growth: Callable[[float], float], lo: float, hi: float, tol: float) ->
     return float(brentq(growth, lo, hi, xtol=tol, rtol=1e-12))
 
 
+def _nearest(lam: npt.NDArray[np.complex128], f_hz: float, exclude: set[int] | None = None) -> int:
+    """Index of the eigenvalue continuing a branch at frequency ``f_hz``: among those about
+    as near in frequency as the nearest (a flutter pair shares its frequency, +-sigma),
+    the least stable. -1 if none."""
+    d = np.abs(lam.imag / (2 * np.pi) - f_hz)
+    if exclude:
+        d[list(exclude)] = np.inf
+    if d.size == 0 or not np.isfinite(np.min(d)):
+        return -1
+    close = d <= 1.5 * np.min(d) + 0.3
+    return int(np.argmax(np.where(close, lam.real, -np.inf)))
+
+
 @dataclass
 class _Chain:
+    """Unstable eigenvalues of one zone at consecutive speeds, and the stable continuation
+    of its branch just after it (``after``: rpm and frequency in Hz)."""
+
     speeds: list[float]
     lams: list[complex]
+    after: tuple[float, float] | None = None
+
+    def freq(self, i: int) -> float:
+        return self.lams[i].imag / (2 * np.pi)
+
+    def slope(self, end: int) -> float:
+        """d f / d rpm at the start (end = 0) or the end (end = -1) of the chain."""
+        if len(self.speeds) < 2:
+            return 0.0
+        i, k = (0, 1) if end == 0 else (-2, -1)
+        return (self.freq(k) - self.freq(i)) / (self.speeds[k] - self.speeds[i])
+
+    def expected(self, rpm: float) -> float:
+        """Frequency (Hz) expected at ``rpm`` past the chain's end (linear extrapolation)."""
+        return self.freq(-1) + self.slope(-1) * (rpm - self.speeds[-1])
 
 
 def _chains(grid: Sequence[float], probe: _Probe) -> list[_Chain]:
+    """Follow unstable eigenvalues from speed to speed: a chain (zone) continues while the
+    eigenvalue nearest the extrapolated frequency (its branch) stays unstable."""
     chains: list[_Chain] = []
     open_chains: list[_Chain] = []
+    tol = probe.opts.growth_tolerance_1_s
     for rpm in grid:
-        lam = probe.unstable(rpm)
+        lam = probe.all(rpm)
+        f = lam.imag / (2 * np.pi)
         still_open = []
-        used = set()
+        used: set[int] = set()
         for ch in open_chains:
-            f_prev = ch.lams[-1].imag / (2 * np.pi)
-            best = None
-            for j, lv in enumerate(lam):
-                if j in used:
-                    continue
-                df = abs(lv.imag / (2 * np.pi) - f_prev)
-                if df <= max(probe.opts.frequency_link_hz, 0.25 * abs(f_prev)) and (
-                    best is None or df < best[0]
-                ):
-                    best = (df, j)
-            if best is not None:
-                used.add(best[1])
+            j = _nearest(lam, ch.expected(rpm), exclude=used)
+            if j >= 0 and lam[j].real > tol:
+                used.add(j)
                 ch.speeds.append(rpm)
-                ch.lams.append(complex(lam[best[1]]))
+                ch.lams.append(complex(lam[j]))
                 still_open.append(ch)
-        for j, lv in enumerate(lam):
-            if j not in used:
-                ch = _Chain([rpm], [complex(lv)])
+            else:
+                ch.after = (rpm, float(f[j]) if j >= 0 else ch.expected(rpm))
+        for j in np.flatnonzero(lam.real > tol):
+            if int(j) not in used:
+                ch = _Chain([rpm], [complex(lam[j])])
                 chains.append(ch)
                 still_open.append(ch)
         open_chains = still_open
     return chains
 
 
-def _opposite_energy_crossings(sets: Sequence[ModeSet], branches_idx: list[list[int]]) -> list[int]:
-    """Grid intervals k (between k and k+1) where opposite-energy branches swap order."""
-    out = set()
+def _opposite_energy_crossings(
+    sets: Sequence[ModeSet], branches_idx: list[list[int]]
+) -> list[float]:
+    """Speeds (rpm) where branches of opposite Krein energy sign cross between two grid
+    speeds, by linear interpolation of their frequency difference: where a zone narrower
+    than the grid step would sit."""
+    paths = np.array(branches_idx, dtype=int)  # [branch, k]
+    out: list[float] = []
     for k in range(len(sets) - 1):
         a, b = sets[k], sets[k + 1]
-        pairs = [(p[k], p[k + 1]) for p in branches_idx if p[k] >= 0 and p[k + 1] >= 0]
-        for i, (i0, i1) in enumerate(pairs):
-            if a.energy[i0] == 0 or a.energy[i0] != b.energy[i1]:
-                continue
-            for j0, j1 in pairs[i + 1 :]:
-                if a.energy[j0] == 0 or a.energy[j0] != b.energy[j1]:
-                    continue
-                if a.energy[i0] == a.energy[j0]:
-                    continue
-                d0 = a.eigenvalues[i0].imag - a.eigenvalues[j0].imag
-                d1 = b.eigenvalues[i1].imag - b.eigenvalues[j1].imag
-                if d0 * d1 < 0:
-                    out.add(k)
-    return sorted(out)
+        both = (paths[:, k] >= 0) & (paths[:, k + 1] >= 0)
+        i0, i1 = paths[both, k], paths[both, k + 1]
+        e0, e1 = a.energy[i0], b.energy[i1]
+        keep = (e0 != 0) & (e0 == e1)
+        if not np.any(keep):
+            continue
+        e = e0[keep]
+        f0 = a.eigenvalues[i0[keep]].imag
+        f1 = b.eigenvalues[i1[keep]].imag
+        d0 = f0[:, None] - f0[None, :]
+        d1 = f1[:, None] - f1[None, :]
+        hit = (e[:, None] > e[None, :]) & (d0 * d1 < 0)
+        x0, x1 = a.speed_rpm, b.speed_rpm
+        for i, j in zip(*np.nonzero(hit), strict=True):
+            t = d0[i, j] / (d0[i, j] - d1[i, j])
+            out.append(x0 + t * (x1 - x0))
+    return out
 
 
 def _divergence_candidates(system: DiskSystem, critical_rpm: Sequence[float]) -> list[float]:
@@ -266,11 +288,13 @@ def find_zones(
     for ms in sets:
         probe.from_modeset(ms)
     grid = [ms.speed_rpm for ms in sets]
-    # Sub-grid scans where a narrow zone could hide between stable grid points.
+    # Where a zone narrower than the grid step could hide between stable grid points: at
+    # each crossing of opposite-energy branches, and a few points around it.
     extra: list[float] = []
-    for k in _opposite_energy_crossings(sets, paths):
-        if probe.unstable(grid[k]).size == 0 and probe.unstable(grid[k + 1]).size == 0:
-            extra.extend(np.linspace(grid[k], grid[k + 1], opts.subgrid + 2)[1:-1].tolist())
+    step = (grid[-1] - grid[0]) / max(len(grid) - 1, 1)
+    for x in _opposite_energy_crossings(sets, paths):
+        offsets = np.linspace(-0.5, 0.5, opts.subgrid) * step / 4 if opts.subgrid > 1 else [0.0]
+        extra.extend(float(np.clip(x + o, grid[0], grid[-1])) for o in (0.0, *offsets))
     extra.extend(_divergence_candidates(system, critical_rpm))
     speeds = sorted(set(grid) | set(extra))
     zones = []
@@ -285,31 +309,26 @@ def _refine(
 ) -> Zone:
     i0 = speeds.index(ch.speeds[0])
     i1 = speeds.index(ch.speeds[-1])
-    f0 = ch.lams[0].imag / (2 * np.pi)
-    f1 = ch.lams[-1].imag / (2 * np.pi)
     open_start = i0 == 0
     open_end = i1 == len(speeds) - 1
-    start = (
-        speeds[0]
-        if open_start
-        else _edge(
-            lambda x: probe.growth_near(x, f0), speeds[i0 - 1], speeds[i0], opts.edge_tolerance_rpm
-        )
-    )
-    end = (
-        speeds[-1]
-        if open_end
-        else _edge(
-            lambda x: probe.growth_near(x, f1), speeds[i1 + 1], speeds[i1], opts.edge_tolerance_rpm
-        )
-    )
+    start, end = speeds[i0], speeds[i1]
+    if not open_start:
+        x_before = speeds[i0 - 1]
+        guess = ch.freq(0) + ch.slope(0) * (x_before - speeds[i0])
+        f_before = probe.continuation(x_before, guess).imag / (2 * np.pi)
+        g = probe.growth_along(x_before, f_before, speeds[i0], ch.freq(0))
+        start = _edge(g, x_before, speeds[i0], opts.edge_tolerance_rpm)
+    if not open_end:
+        x_after, f_after = ch.after if ch.after is not None else (speeds[i1 + 1], ch.freq(-1))
+        g = probe.growth_along(x_after, f_after, speeds[i1], ch.freq(-1))
+        end = _edge(g, x_after, speeds[i1], opts.edge_tolerance_rpm)
+    f0 = ch.freq(0)
     # Peak growth: the chain's samples plus a few points inside narrow zones.
     cand = list(zip(ch.speeds, ch.lams, strict=True))
     if len(cand) < 4:
         for x in np.linspace(start, end, 5)[1:-1]:
-            lam = probe.near(float(x), f0)
-            if lam is not None:
-                cand.append((float(x), lam))
+            f = f0 + ch.slope(0) * (float(x) - ch.speeds[0])
+            cand.append((float(x), probe.continuation(float(x), f)))
     peak_rpm, peak = max(cand, key=lambda c: c[1].real)
     modes = _meeting_modes(sets, end if open_start else start, f0, open_start)
     kind = DIVERGENCE if abs(peak.imag) <= probe.tol0 else FLUTTER

@@ -1,0 +1,22 @@
+"""Run every benchmark in this folder, one after the other (`make bench`)."""
+
+from __future__ import annotations
+
+import runpy
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).parent
+
+
+def main() -> int:
+    names = sys.argv[1:] or sorted(p.stem for p in HERE.glob("bench_*.py"))
+    for name in names:
+        print(f"== {name} ==", flush=True)
+        runpy.run_path(str(HERE / f"{name}.py"), run_name="__main__")
+        print(flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

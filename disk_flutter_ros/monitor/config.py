@@ -1,0 +1,341 @@
+"""MonitorConfig: every threshold of the monitor, frozen, with units in the field names.
+
+All validation happens in one place (:func:`validate`, run by ``__post_init__``); an invalid
+value raises :class:`~disk_flutter_ros.errors.ConfigError` naming the field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from ..errors import ConfigError
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """Thresholds and settings of :class:`~disk_flutter_ros.monitor.Monitor`.
+
+    Attributes
+    ----------
+    window_s : float, default 2.0
+        Length of probe data (s) each spectrum is computed from (Welch average).
+    segment_s : float, default 1.0
+        Welch segment length (s), Hann window, 50 % overlap; the frequency resolution is
+        ``1 / segment_s`` Hz. Must not exceed ``window_s``.
+    spectrum_rate_hz : float, default 5.0
+        How often (Hz, on the injected clock) the spectra are recomputed.
+    min_freq_hz : float, default 1.5
+        Lowest frequency (Hz) searched for peaks (keeps the DC / probe offset out).
+    max_freq_hz : float, default 2000.0
+        Highest frequency (Hz) searched for peaks (clipped to each probe's Nyquist).
+    peak_snr : float, default 6.0
+        A peak must exceed this multiple of the median (robust) noise floor of its spectrum.
+    min_peak_amplitude_m : float, default 2e-7
+        And it must reach this amplitude (m).
+    max_peaks : int, default 8
+        At most this many peaks (strongest first) are reported.
+    match_tolerance_hz : float, default 1.0
+        A peak matches a predicted line (or the runout line) at frequency f when it lies
+        within ``max(match_tolerance_hz, match_tolerance_rel * f)`` of it.
+    match_tolerance_rel : float, default 0.02
+        Relative part of that tolerance (dimensionless), in [0, 0.5).
+    runout_orders : int, default 1
+        Runout lines recognised: k * speed / 60 Hz for k = 1..runout_orders (0: none).
+    growth_window_s : float, default 3.0
+        Time span (s, data time) of the log-amplitude regression of the growth rate.
+    growth_min_points : int, default 5
+        Spectra needed in that span before a growth rate is given (>= 3).
+    growth_threshold_1_s : float, default 0.2
+        A component grows when its growth rate is at least this (1/s).
+    lockin_window_s : float, default 3.0
+        Time window (s) over which lock-in is judged.
+    lockin_min_speed_change_rpm : float, default 40.0
+        Lock-in needs the speed to vary by at least this (max - min, rpm) in the window.
+    lockin_max_spread_hz : float, default 0.4
+        ... while the dominant frequency stays within this spread (max - min, Hz) and on a
+        flutter zone's frequency (within the match tolerance).
+    approach_margin_rpm : float, default 50.0
+        APPROACHING when the speed is this close (rpm) to an instability zone.
+    critical_margin_rpm : float, default 20.0
+        APPROACHING when this close (rpm) to a critical speed; RESONANCE needs it too.
+    approach_horizon_s : float, default 5.0
+        APPROACHING when the current speed trend reaches a zone or critical speed within
+        this time (s).
+    speed_trend_window_s : float, default 2.0
+        The speed trend (rpm/s) is the regression slope of the speed samples of this span (s).
+    hysteresis_rpm : float, default 20.0
+        Margins are left only when the distance exceeds margin + hysteresis (rpm).
+    amplitude_hysteresis_ratio : float, default 0.2
+        Amplitude alarms are left only below threshold * (1 - ratio), in [0, 1).
+    flutter_amplitude_m : float, default 5e-4
+        FLUTTER whatever the speed when a (non-runout) component reaches this amplitude (m).
+    resonance_amplitude_m : float, default 1e-4
+        RESONANCE near a critical speed when a component reaches this amplitude (m).
+    min_dwell_s : float, default 3.0
+        A condition must have been clear this long (s) before its state is left.
+    confirm_count : int, default 1
+        Consecutive updates a signal condition (APPROACHING, RESONANCE, FLUTTER,
+        LOCKED_IN) must hold before escalating; STALE and SENSOR_FAULT are immediate.
+    speed_timeout_s : float, default 1.0
+        STALE when the newest speed sample is older than this (s) on the injected clock.
+    probe_timeout_s : float, default 1.0
+        STALE when a probe's newest sample is older than this (s).
+    gap_tolerance_s : float, default 0.005
+        A frame whose stamp is later than expected (previous stamp + samples / rate) by more
+        than this (s) leaves a gap; earlier by more than this is an overlap.
+    gap_fill_max_s : float, default 0.1
+        Gaps up to this length (s) are bridged by linear interpolation; longer ones restart
+        the probe's buffer. Both are reported as faults.
+    fault_hold_s : float, default 2.0
+        A fault stays listed (and counts) this long (s) after its cause went away.
+    saturation_m : float, default 2e-3
+        A sample with ``|x| >= saturation_m`` (m) is saturated (the probe's range).
+    flat_std_floor_m : float, default 1e-9
+        Flat line when the standard deviation of the last ``flat_window_s`` is below this (m).
+    flat_window_s : float, default 0.5
+        Data span (s) of the flat-line test.
+    max_speed_rpm : float, default 10000.0
+        Speeds above this (rpm) are impossible (sensor fault); so are negative ones.
+    max_sample_rate_hz : float, default 200000.0
+        Probe sample rates above this (Hz) are rejected (bounds the buffer memory).
+    max_probes : int, default 16
+        Frames from more distinct probe ids than this are ignored (a fault).
+    expected_probes : tuple of str, default ()
+        Probe ids that must report; one that never did is STALE. Others are learned.
+    operating_min_rpm : float, default 0.0
+        Lower operating limit (rpm) for the recommended speed.
+    operating_max_rpm : float, default inf
+        Upper operating limit (rpm); the map's range caps it (inf: the map's range).
+    recommend_margin_rpm : float, default 75.0
+        The recommended speed keeps this distance (rpm) from every zone; at least
+        ``approach_margin_rpm + hysteresis_rpm`` so that it reads OK.
+    recommend_critical_margin_rpm : float, default 45.0
+        ... and this distance (rpm) from every critical speed; at least
+        ``critical_margin_rpm + hysteresis_rpm``.
+    """
+
+    # spectrum and peaks
+    window_s: float = 2.0
+    segment_s: float = 1.0
+    spectrum_rate_hz: float = 5.0
+    min_freq_hz: float = 1.5
+    max_freq_hz: float = 2000.0
+    peak_snr: float = 6.0
+    min_peak_amplitude_m: float = 2e-7
+    max_peaks: int = 8
+    # matching
+    match_tolerance_hz: float = 1.0
+    match_tolerance_rel: float = 0.02
+    runout_orders: int = 1
+    # growth
+    growth_window_s: float = 3.0
+    growth_min_points: int = 5
+    growth_threshold_1_s: float = 0.2
+    # lock-in
+    lockin_window_s: float = 3.0
+    lockin_min_speed_change_rpm: float = 40.0
+    lockin_max_spread_hz: float = 0.4
+    # alarm state machine
+    approach_margin_rpm: float = 50.0
+    critical_margin_rpm: float = 20.0
+    approach_horizon_s: float = 5.0
+    speed_trend_window_s: float = 2.0
+    hysteresis_rpm: float = 20.0
+    amplitude_hysteresis_ratio: float = 0.2
+    flutter_amplitude_m: float = 5e-4
+    resonance_amplitude_m: float = 1e-4
+    min_dwell_s: float = 3.0
+    confirm_count: int = 1
+    # data quality
+    speed_timeout_s: float = 1.0
+    probe_timeout_s: float = 1.0
+    gap_tolerance_s: float = 0.005
+    gap_fill_max_s: float = 0.1
+    fault_hold_s: float = 2.0
+    saturation_m: float = 2e-3
+    flat_std_floor_m: float = 1e-9
+    flat_window_s: float = 0.5
+    max_speed_rpm: float = 10000.0
+    max_sample_rate_hz: float = 200000.0
+    max_probes: int = 16
+    expected_probes: tuple[str, ...] = ()
+    # recommendation
+    operating_min_rpm: float = 0.0
+    operating_max_rpm: float = math.inf
+    recommend_margin_rpm: float = 75.0
+    recommend_critical_margin_rpm: float = 45.0
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def match_tolerance(self, freq_hz: float) -> float:
+        """Matching tolerance (Hz) around a line at ``freq_hz`` (Hz)."""
+        return max(self.match_tolerance_hz, self.match_tolerance_rel * abs(freq_hz))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (``expected_probes`` as a list), accepted back by :meth:`from_dict`."""
+        d = asdict(self)
+        d["expected_probes"] = list(self.expected_probes)
+        return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> MonitorConfig:
+        """Build from a mapping (YAML file, ROS parameters); unknown keys are rejected.
+
+        Missing keys keep their defaults. Integers are accepted for float fields, a list
+        for ``expected_probes``.
+
+        Raises
+        ------
+        ConfigError
+            For a non-mapping, an unknown key or an invalid value (naming the field).
+        """
+        if not isinstance(data, Mapping):
+            raise ConfigError("monitor", data, "must be a mapping of field names to values")
+        known = {f.name for f in fields(cls)}
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key not in known:
+                raise ConfigError(
+                    str(key), value, f"unknown monitor setting (known: {sorted(known)})"
+                )
+            if key == "expected_probes" and isinstance(value, list):
+                value = tuple(value)
+            elif _FLOAT_FIELDS.get(key) and _is_int(value):
+                value = float(value)
+            kwargs[key] = value
+        return cls(**kwargs)
+
+
+def _is_int(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+#: field name -> True for float fields (ints are converted by from_dict).
+_FLOAT_FIELDS: dict[str, bool] = {f.name: f.type in ("float", float) for f in fields(MonitorConfig)}
+
+# Rules: (lower bound, lower inclusive, upper bound, upper inclusive, allow +inf)
+_POSITIVE = (0.0, False, math.inf, False, False)
+_NON_NEGATIVE = (0.0, True, math.inf, False, False)
+
+_FLOAT_RULES: dict[str, tuple[float, bool, float, bool, bool]] = {
+    "window_s": _POSITIVE,
+    "segment_s": _POSITIVE,
+    "spectrum_rate_hz": _POSITIVE,
+    "min_freq_hz": _NON_NEGATIVE,
+    "max_freq_hz": _POSITIVE,
+    "peak_snr": (1.0, True, math.inf, False, False),
+    "min_peak_amplitude_m": _NON_NEGATIVE,
+    "match_tolerance_hz": _POSITIVE,
+    "match_tolerance_rel": (0.0, True, 0.5, False, False),
+    "growth_window_s": _POSITIVE,
+    "growth_threshold_1_s": _NON_NEGATIVE,
+    "lockin_window_s": _POSITIVE,
+    "lockin_min_speed_change_rpm": _POSITIVE,
+    "lockin_max_spread_hz": _POSITIVE,
+    "approach_margin_rpm": _NON_NEGATIVE,
+    "critical_margin_rpm": _NON_NEGATIVE,
+    "approach_horizon_s": _NON_NEGATIVE,
+    "speed_trend_window_s": _POSITIVE,
+    "hysteresis_rpm": _NON_NEGATIVE,
+    "amplitude_hysteresis_ratio": (0.0, True, 1.0, False, False),
+    "flutter_amplitude_m": _POSITIVE,
+    "resonance_amplitude_m": _POSITIVE,
+    "min_dwell_s": _NON_NEGATIVE,
+    "speed_timeout_s": _POSITIVE,
+    "probe_timeout_s": _POSITIVE,
+    "gap_tolerance_s": _NON_NEGATIVE,
+    "gap_fill_max_s": _NON_NEGATIVE,
+    "fault_hold_s": _NON_NEGATIVE,
+    "saturation_m": _POSITIVE,
+    "flat_std_floor_m": _NON_NEGATIVE,
+    "flat_window_s": _POSITIVE,
+    "max_speed_rpm": _POSITIVE,
+    "max_sample_rate_hz": _POSITIVE,
+    "operating_min_rpm": _NON_NEGATIVE,
+    "operating_max_rpm": (0.0, False, math.inf, True, True),
+    "recommend_margin_rpm": _NON_NEGATIVE,
+    "recommend_critical_margin_rpm": _NON_NEGATIVE,
+}
+
+# (minimum, maximum) of the integer fields
+_INT_RULES: dict[str, tuple[int, int]] = {
+    "max_peaks": (1, 1000),
+    "runout_orders": (0, 100),
+    "growth_min_points": (3, 100000),
+    "confirm_count": (1, 1000),
+    "max_probes": (1, 10000),
+}
+
+
+def _describe(lo: float, lo_in: bool, hi: float, hi_in: bool, allow_inf: bool) -> str:
+    left = "[" if lo_in else "("
+    right = "]" if hi_in else ")"
+    kind = "a number (inf allowed)" if allow_inf else "a finite number"
+    return f"must be {kind} in {left}{lo:g}, {hi:g}{right}"
+
+
+def validate(c: MonitorConfig) -> None:
+    """Check every field of ``c`` and the relations between fields.
+
+    Raises
+    ------
+    ConfigError
+        Naming the first offending field and its value.
+    """
+    for name, (lo, lo_in, hi, hi_in, allow_inf) in _FLOAT_RULES.items():
+        v = getattr(c, name)
+        why = _describe(lo, lo_in, hi, hi_in, allow_inf)
+        if not _is_number(v):
+            raise ConfigError(name, v, why)
+        fv = float(v)
+        if math.isnan(fv) or (math.isinf(fv) and not (allow_inf and fv > 0)):
+            raise ConfigError(name, v, why)
+        if fv < lo or (fv == lo and not lo_in) or fv > hi or (fv == hi and not hi_in):
+            raise ConfigError(name, v, why)
+    for name, (ilo, ihi) in _INT_RULES.items():
+        v = getattr(c, name)
+        if not _is_int(v) or not ilo <= v <= ihi:
+            raise ConfigError(name, v, f"must be an integer in [{ilo}, {ihi}]")
+    probes = c.expected_probes
+    if not isinstance(probes, tuple) or not all(isinstance(p, str) and p for p in probes):
+        raise ConfigError("expected_probes", probes, "must be a tuple of non-empty strings")
+    if len(set(probes)) != len(probes):
+        raise ConfigError("expected_probes", probes, "must not repeat a probe id")
+    if len(probes) > c.max_probes:
+        raise ConfigError("expected_probes", probes, f"more than max_probes = {c.max_probes}")
+    # relations
+    if c.segment_s > c.window_s:
+        raise ConfigError("segment_s", c.segment_s, f"must not exceed window_s = {c.window_s}")
+    if c.min_freq_hz >= c.max_freq_hz:
+        raise ConfigError(
+            "min_freq_hz", c.min_freq_hz, f"must be below max_freq_hz = {c.max_freq_hz}"
+        )
+    if c.operating_min_rpm >= c.operating_max_rpm:
+        raise ConfigError(
+            "operating_min_rpm",
+            c.operating_min_rpm,
+            f"must be below operating_max_rpm = {c.operating_max_rpm}",
+        )
+    if c.recommend_margin_rpm < c.approach_margin_rpm + c.hysteresis_rpm:
+        raise ConfigError(
+            "recommend_margin_rpm",
+            c.recommend_margin_rpm,
+            "must be at least approach_margin_rpm + hysteresis_rpm = "
+            f"{c.approach_margin_rpm + c.hysteresis_rpm:g}, or the recommended speed would "
+            "itself read APPROACHING",
+        )
+    if c.recommend_critical_margin_rpm < c.critical_margin_rpm + c.hysteresis_rpm:
+        raise ConfigError(
+            "recommend_critical_margin_rpm",
+            c.recommend_critical_margin_rpm,
+            "must be at least critical_margin_rpm + hysteresis_rpm = "
+            f"{c.critical_margin_rpm + c.hysteresis_rpm:g}",
+        )

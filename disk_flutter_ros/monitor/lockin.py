@@ -1,0 +1,132 @@
+"""Lock-in: the speed keeps changing but the dominant vibration stays on a flutter frequency.
+
+Inside a flutter zone the unstable pair of waves vibrates at the zone's frequency; a
+linear line would then follow the speed once the zone is left. When the limit cycle
+persists (lock-in) the frequency stays put instead. Detected over ``lockin_window_s`` of
+data time: the speed varied by at least ``lockin_min_speed_change_rpm`` while every
+dominant (non-runout) peak of the window stayed within ``lockin_max_spread_hz`` and on a
+flutter zone's frequency (match tolerance). Once locked, it holds while the dominant
+stays within the match tolerance of the locked frequency.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..solver.zones import Zone
+from .buffers import TimeSeries
+from .config import MonitorConfig
+
+
+@dataclass(frozen=True)
+class LockIn:
+    """Result of one lock-in evaluation.
+
+    Attributes
+    ----------
+    entry : bool
+        The full lock-in condition holds now.
+    hold : bool
+        The vibration is still on the last locked frequency (keeps a lock-in alarm).
+    freq_hz : float
+        Locked frequency (Hz), NaN if never locked.
+    zone : Zone or None
+        Flutter zone whose frequency it is.
+    speed_change_rpm : float
+        Speed variation (max - min, rpm) over the window.
+    """
+
+    entry: bool
+    hold: bool
+    freq_hz: float
+    zone: Zone | None
+    speed_change_rpm: float
+
+
+NOT_LOCKED = LockIn(False, False, math.nan, None, math.nan)
+
+
+class LockInDetector:
+    """Keeps the dominant-frequency history and judges lock-in (see module docstring).
+
+    Parameters
+    ----------
+    config : MonitorConfig
+        Window, speed change, spread and tolerances.
+    zones : sequence of Zone
+        The map's flutter zones.
+    """
+
+    def __init__(self, config: MonitorConfig, zones: Sequence[Zone]) -> None:
+        self._cfg = config
+        self._zones = tuple(z for z in zones if z.kind == "flutter")
+        cap = math.ceil(config.lockin_window_s * config.spectrum_rate_hz) + 8
+        self._dominant = TimeSeries(max(cap, 16))
+        self._window_ns = round(config.lockin_window_s * 1e9)
+        self._min_points = max(3, int(0.5 * config.lockin_window_s * config.spectrum_rate_hz))
+        self._locked: tuple[float, Zone] | None = None
+
+    def clear(self) -> None:
+        self._dominant.clear()
+        self._locked = None
+
+    def add(self, stamp_ns: int, freq_hz: float) -> None:
+        """Record the dominant vibration frequency (Hz; NaN for none) at data time (ns)."""
+        last = self._dominant.last()
+        if last is not None and stamp_ns <= last[0]:
+            self._dominant.clear()
+        self._dominant.append(stamp_ns, freq_hz)
+
+    def _zone_for(self, freq_hz: float) -> Zone | None:
+        best: tuple[float, Zone] | None = None
+        for z in self._zones:
+            d = abs(freq_hz - z.frequency_hz)
+            if d <= self._cfg.match_tolerance(z.frequency_hz) and (best is None or d < best[0]):
+                best = (d, z)
+        return None if best is None else best[1]
+
+    def evaluate(self, speed_stamps_ns: np.ndarray, speed_rpm: np.ndarray) -> LockIn:
+        """Judge lock-in at the newest dominant sample.
+
+        Parameters
+        ----------
+        speed_stamps_ns, speed_rpm : ndarray
+            Recent speed samples (ns, rpm), at least the lock-in window.
+        """
+        last = self._dominant.last()
+        if last is None:
+            return NOT_LOCKED
+        t_end, f_now = last
+        hold = False
+        if self._locked is not None and math.isfinite(f_now):
+            f_lock = self._locked[0]
+            hold = abs(f_now - f_lock) <= self._cfg.match_tolerance(f_lock)
+        t0 = t_end - self._window_ns
+        in_win = speed_stamps_ns >= t0
+        speeds = speed_rpm[in_win]
+        change = float(speeds.max() - speeds.min()) if speeds.size else math.nan
+        t, f = self._dominant.since(t0)
+        entry = False
+        zone: Zone | None = None
+        f_med = math.nan
+        enough = t.size >= self._min_points and (t[-1] - t[0]) >= 0.5 * self._window_ns
+        if enough and bool(np.all(np.isfinite(f))):
+            spread = float(f.max() - f.min())
+            f_med = float(np.median(f))
+            zone = self._zone_for(f_med)
+            entry = (
+                zone is not None
+                and spread <= self._cfg.lockin_max_spread_hz
+                and math.isfinite(change)
+                and change >= self._cfg.lockin_min_speed_change_rpm
+            )
+        if entry and zone is not None:
+            self._locked = (f_med, zone)
+            hold = True
+        if self._locked is None:
+            return LockIn(entry, hold, math.nan, None, change)
+        return LockIn(entry, hold, self._locked[0], self._locked[1], change)

@@ -1,0 +1,143 @@
+"""Operator messages: what is happening, where (speed, zone, frequency), what to do."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..solver.critical import CriticalSpeed
+from ..solver.zones import Zone
+from ..vocabulary import State
+from .assessment import Peak, Recommendation
+from .lockin import LockIn
+from .recommend import zone_label
+
+
+@dataclass(frozen=True)
+class Situation:
+    """Everything a message may mention (NaN / None when unknown)."""
+
+    state: State
+    speed_rpm: float
+    zone: Zone | None
+    in_zone: bool
+    distance_to_zone_rpm: float
+    critical: CriticalSpeed | None
+    distance_to_critical_rpm: float
+    heading: str
+    vibration: Peak | None
+    zone_component: Peak | None
+    lockin: LockIn
+    faults: tuple[str, ...]
+    stale: tuple[str, ...]
+    recommendation: Recommendation
+    flutter_amplitude_m: float
+
+
+def _um(x_m: float) -> str:
+    return f"{x_m * 1e6:.1f} µm" if math.isfinite(x_m) else "unknown amplitude"
+
+
+def _rpm(x: float) -> str:
+    return f"{x:.0f} rpm" if math.isfinite(x) else "unknown speed"
+
+
+def action(rec: Recommendation) -> str:
+    """What to do about the speed, from the recommendation."""
+    if rec.stop_recommended:
+        return "stop the saw: no stable speed lies within the operating limits"
+    if not math.isfinite(rec.recommended_rpm):
+        return "check the speed signal"
+    if rec.direction < 0:
+        return f"lower the speed to {rec.recommended_rpm:.0f} rpm"
+    if rec.direction > 0:
+        return f"raise the speed to {rec.recommended_rpm:.0f} rpm"
+    return "keep this speed"
+
+
+def _list(items: tuple[str, ...]) -> str:
+    if not items:
+        return "unknown"
+    more = f" (and {len(items) - 1} more)" if len(items) > 1 else ""
+    return items[0] + more
+
+
+def _approach_text(s: Situation) -> str:
+    if s.in_zone and s.zone is not None:
+        return (
+            f"INSIDE flutter zone {zone_label(s.zone)} at {_rpm(s.speed_rpm)}, no growing "
+            f"flutter measured yet: {action(s.recommendation)}."
+        )
+    if s.heading:
+        return f"APPROACHING: {s.heading}: {action(s.recommendation)}."
+    if s.zone is not None and s.distance_to_zone_rpm <= s.distance_to_critical_rpm:
+        side = "below" if s.speed_rpm < s.zone.start_rpm else "above"
+        return (
+            f"APPROACHING flutter zone {zone_label(s.zone)}: {_rpm(s.speed_rpm)} is "
+            f"{s.distance_to_zone_rpm:.0f} rpm {side} it: {action(s.recommendation)}."
+        )
+    if s.critical is not None:
+        return (
+            f"APPROACHING critical speed {s.critical.rpm:.0f} rpm (n={s.critical.n}, "
+            f"s={s.critical.s}): {_rpm(s.speed_rpm)} is {s.distance_to_critical_rpm:.0f} rpm "
+            f"from it: {action(s.recommendation)}."
+        )
+    return f"APPROACHING an unstable speed at {_rpm(s.speed_rpm)}: {action(s.recommendation)}."
+
+
+def compose(s: Situation) -> str:
+    """The operator message for situation ``s``."""
+    st = s.state
+    if st is State.SENSOR_FAULT:
+        return (
+            f"SENSOR FAULT: {_list(s.faults)}. Flutter monitoring is unreliable: check that "
+            "sensor, its cable and its settings."
+        )
+    if st is State.STALE:
+        return (
+            f"NO DATA: {_list(s.stale)}. The monitor is blind: check the sensors and their "
+            "connection; do not rely on this saw's flutter status."
+        )
+    if st is State.LOCKED_IN:
+        zone = f" (frequency of zone {zone_label(s.lockin.zone)})" if s.lockin.zone else ""
+        return (
+            f"LOCKED-IN FLUTTER at {s.lockin.freq_hz:.1f} Hz{zone} at {_rpm(s.speed_rpm)}: "
+            f"the speed changed by {s.lockin.speed_change_rpm:.0f} rpm and the vibration "
+            f"stayed. Stop feeding, then {action(s.recommendation)}; stop the saw if it "
+            "persists."
+        )
+    if st is State.FLUTTER:
+        c, v = s.zone_component, s.vibration
+        if c is not None and s.zone is not None and math.isfinite(c.growth_rate_1_s):
+            return (
+                f"FLUTTER at {_rpm(s.speed_rpm)} in zone {zone_label(s.zone)}: "
+                f"{c.freq_hz:.1f} Hz component growing at {c.growth_rate_1_s:.2f} 1/s "
+                f"({_um(c.amplitude_m)}): {action(s.recommendation)} now."
+            )
+        if v is not None:
+            return (
+                f"FLUTTER: {v.freq_hz:.1f} Hz vibration of {_um(v.amplitude_m)} at "
+                f"{_rpm(s.speed_rpm)} (alarm level {_um(s.flutter_amplitude_m)}): "
+                f"{action(s.recommendation)}, reduce the feed; stop if it grows."
+            )
+        return (
+            f"FLUTTER alarm held at {_rpm(s.speed_rpm)} while it clears: "
+            f"{action(s.recommendation)}."
+        )
+    if st is State.RESONANCE:
+        crit = (
+            f"critical speed {s.critical.rpm:.0f} rpm (n={s.critical.n}, s={s.critical.s})"
+            if s.critical is not None
+            else "a critical speed"
+        )
+        v = s.vibration
+        what = f"{_um(v.amplitude_m)} at {v.freq_hz:.1f} Hz" if v is not None else "large vibration"
+        return f"RESONANCE near {crit} at {_rpm(s.speed_rpm)}: {what}: {action(s.recommendation)}."
+    if st is State.APPROACHING:
+        return _approach_text(s)
+    where = (
+        f"{s.distance_to_zone_rpm:.0f} rpm from the nearest zone {zone_label(s.zone)}"
+        if s.zone is not None
+        else "no instability zone in the map"
+    )
+    return f"OK at {_rpm(s.speed_rpm)}: {where}."

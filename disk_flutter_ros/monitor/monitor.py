@@ -1,0 +1,687 @@
+"""Monitor: the streaming facade the ROS node and the bag replay both call.
+
+    monitor = Monitor(fmap, config)
+    monitor.on_speed(stamp_ns, speed_rpm)
+    monitor.on_probe_frame(probe_id, stamp_ns, sample_rate_hz, samples_m, radius_m, angle_rad)
+    assessment = monitor.update(now_ns)
+
+Time is injected: stamps come from the data, ``now_ns`` from the caller's clock (the ROS
+clock live, the bag's time in replay); the core never reads a clock. The data callbacks
+never raise on bad input: they record a fault, which the next update reports. Spectra
+are recomputed at ``spectrum_rate_hz`` and only when new samples arrived, so an update
+with nothing new only re-runs the (cheap) state machine.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ..solver.critical import CriticalSpeed
+from ..solver.flutter_map import FlutterMap, PredictedLine
+from ..solver.zones import Zone
+from ..vocabulary import STATE_LEVEL, State
+from .alarm import AlarmStateMachine, Condition
+from .assessment import RUNOUT, Assessment, Peak, Recommendation
+from .buffers import NS_PER_S, ProbeStream, TimeSeries
+from .config import MonitorConfig
+from .faults import FaultLog
+from .growth import GrowthHistory
+from .lockin import NOT_LOCKED, LockIn, LockInDetector
+from .matching import match_peak, merge_peaks
+from .messages import Situation, compose
+from .recommend import recommend, stable_windows, zone_label
+from .spectrum import Spectrum, band_bins, find_peaks, segment_length, welch_spectrum
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Speed samples kept (at 1 kHz: 8 s, more than any window needs at usual rates).
+SPEED_HISTORY_LEN = 8192
+#: Longest probe id kept (longer ones are truncated).
+MAX_ID_LEN = 64
+#: Fewest samples for the flat-line test.
+FLAT_MIN_SAMPLES = 16
+
+_FRAME_KINDS = frozenset({"stamp", "samples", "empty", "nan", "saturated", "rate", "order"})
+_SPEED_KINDS = frozenset({"stamp", "value", "order"})
+
+
+def _as_stamp(v: object) -> int | None:
+    """A non-negative integer stamp (ns) from ``v``, or None if it is not one."""
+    if isinstance(v, bool):
+        return None
+    finite_float = isinstance(v, float | np.floating) and math.isfinite(float(v))
+    if not (isinstance(v, int | np.integer) or finite_float):
+        return None
+    iv = int(v)  # type: ignore[call-overload]
+    return iv if 0 <= iv < 2**62 else None
+
+
+def _as_float(v: object) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+        return None
+    try:
+        return float(v)
+    except (OverflowError, ValueError):
+        return None
+
+
+@dataclass
+class _Probe:
+    pid: str
+    stream: ProbeStream
+    growth: GrowthHistory
+    spectrum: Spectrum | None = None
+    seen_total: int = -1
+    seen_generation: int = 0
+    radius_m: float = math.nan
+    angle_rad: float = math.nan
+
+    @property
+    def source(self) -> str:
+        return f"probe {self.pid}"
+
+
+@dataclass
+class _Analysis:
+    """Result of the latest spectral analysis (recomputed at the spectrum rate)."""
+
+    peaks: tuple[Peak, ...] = ()
+    vibration: Peak | None = None  # strongest non-runout peak
+    dominant: Peak | None = None  # vibration, else the strongest (runout) peak
+    zone_component: Peak | None = None  # peak on the unstable line / zone frequency
+    lockin: LockIn = NOT_LOCKED
+    spectrum: Spectrum | None = None
+    lines: tuple[PredictedLine, ...] = field(default_factory=tuple)
+
+
+class Monitor:
+    """Streaming flutter monitor of one saw (see module docstring).
+
+    Parameters
+    ----------
+    fmap : FlutterMap
+        The disk's precomputed flutter map.
+    config : MonitorConfig, optional
+        Thresholds; the documented defaults if omitted.
+    """
+
+    def __init__(self, fmap: FlutterMap, config: MonitorConfig | None = None) -> None:
+        if not isinstance(fmap, FlutterMap):
+            raise TypeError(f"fmap must be a FlutterMap, not {type(fmap).__name__}")
+        cfg = MonitorConfig() if config is None else config
+        if not isinstance(cfg, MonitorConfig):
+            raise TypeError(f"config must be a MonitorConfig, not {type(cfg).__name__}")
+        self._map = fmap
+        self._cfg = cfg
+        self._windows = stable_windows(fmap, cfg)
+        self._alarm = AlarmStateMachine(cfg.min_dwell_s, cfg.confirm_count)
+        self._faults = FaultLog(cfg.fault_hold_s)
+        self._lockin = LockInDetector(cfg, fmap.zones)
+        self._speed = TimeSeries(SPEED_HISTORY_LEN)
+        self._probes: dict[str, _Probe] = {}
+        self._analysis = _Analysis()
+        self._period_ns = round(NS_PER_S / cfg.spectrum_rate_hz)
+        self._last_spectrum_now: int | None = None
+        self._last_now = 0
+        self._trend_cache: tuple[int, float] = (-1, math.nan)
+        self._rec_cache: tuple[float, Recommendation] | None = None
+
+    # -- read-only views -----------------------------------------------------------------
+    @property
+    def config(self) -> MonitorConfig:
+        return self._cfg
+
+    @property
+    def flutter_map(self) -> FlutterMap:
+        return self._map
+
+    @property
+    def transitions(self) -> int:
+        """Number of state changes so far."""
+        return self._alarm.transitions
+
+    # -- input ---------------------------------------------------------------------------
+    def on_speed(self, stamp_ns: int, speed_rpm: float) -> None:
+        """Feed one spindle-speed sample (stamp in ns, speed in rpm). Never raises."""
+        try:
+            self._on_speed(stamp_ns, speed_rpm)
+        except Exception as exc:  # last resort: bad input must not crash the node
+            self._internal_error("on_speed", exc)
+
+    def on_probe_frame(
+        self,
+        probe_id: str,
+        stamp_ns: int,
+        sample_rate_hz: float,
+        samples_m: Any,
+        radius_m: float = math.nan,
+        angle_rad: float = math.nan,
+    ) -> None:
+        """Feed one probe frame: evenly spaced samples (m), the first taken at ``stamp_ns``.
+
+        Bad frames (NaN/inf, saturated, empty, impossible rate or stamp, out of order)
+        are rejected and recorded as faults of that probe. Never raises.
+        """
+        try:
+            self._on_probe_frame(probe_id, stamp_ns, sample_rate_hz, samples_m, radius_m, angle_rad)
+        except Exception as exc:  # last resort: bad input must not crash the node
+            self._internal_error("on_probe_frame", exc)
+
+    def update(self, now_ns: int) -> Assessment:
+        """Assess at ``now_ns`` (ns, the caller's clock). Never raises."""
+        try:
+            return self._update(now_ns)
+        except Exception as exc:  # last resort: report it as a fault, never as OK
+            self._internal_error("update", exc)
+            return self._fallback(now_ns)
+
+    # -- input internals -----------------------------------------------------------------
+    def _internal_error(self, where: str, exc: Exception) -> None:
+        self._faults.set(
+            ("monitor", "internal"),
+            f"monitor: internal error in {where} ({type(exc).__name__}: {exc})"[:300],
+        )
+
+    def _on_speed(self, stamp_ns: object, speed_rpm: object) -> None:
+        src = "speed"
+        t = _as_stamp(stamp_ns)
+        if t is None:
+            self._faults.set((src, "stamp"), f"speed: invalid stamp {stamp_ns!r:.40}")
+            return
+        v = _as_float(speed_rpm)
+        if v is None or not math.isfinite(v) or v < 0 or v > self._cfg.max_speed_rpm:
+            self._faults.set(
+                (src, "value"),
+                f"speed: impossible value {speed_rpm!r:.40} rpm (valid: 0 to "
+                f"{self._cfg.max_speed_rpm:g} rpm)",
+            )
+            return
+        last = self._speed.last()
+        if last is not None and t <= last[0]:
+            what = "duplicate" if t == last[0] else "out-of-order"
+            self._faults.set(
+                (src, "order"),
+                f"speed: {what} stamp ({(t - last[0]) / NS_PER_S:+.3f} s from the previous)",
+            )
+            return
+        self._speed.append(t, v)
+        self._faults.clear_source(src, _SPEED_KINDS)
+
+    def _probe(self, probe_id: object) -> _Probe | None:
+        pid = probe_id if isinstance(probe_id, str) else repr(probe_id)
+        pid = pid[:MAX_ID_LEN] or "?"
+        probe = self._probes.get(pid)
+        if probe is None:
+            if len(self._probes) >= self._cfg.max_probes:
+                self._faults.pulse(
+                    ("monitor", "probes"),
+                    f"probe {pid}: ignored, more than max_probes = {self._cfg.max_probes} probes",
+                )
+                return None
+            cfg = self._cfg
+            maxlen = math.ceil(cfg.growth_window_s * cfg.spectrum_rate_hz) + 4
+            probe = _Probe(
+                pid=pid,
+                stream=ProbeStream(
+                    max(cfg.window_s, cfg.flat_window_s), cfg.gap_tolerance_s, cfg.gap_fill_max_s
+                ),
+                growth=GrowthHistory(cfg.growth_window_s, cfg.growth_min_points, maxlen),
+            )
+            self._probes[pid] = probe
+        return probe
+
+    def _rate_problem(self, rate: object) -> str | None:
+        fs = _as_float(rate)
+        cfg = self._cfg
+        if fs is None or not math.isfinite(fs) or fs <= 0 or fs > cfg.max_sample_rate_hz:
+            return (
+                f"impossible sample rate {rate!r:.40} Hz (valid: > 0 to {cfg.max_sample_rate_hz:g})"
+            )
+        lo, hi = band_bins(fs, segment_length(fs, cfg.segment_s), cfg.min_freq_hz, cfg.max_freq_hz)
+        if hi - lo < 4:
+            return (
+                f"sample rate {fs:g} Hz too low for the analysis band from {cfg.min_freq_hz:g} Hz"
+            )
+        return None
+
+    def _on_probe_frame(
+        self,
+        probe_id: object,
+        stamp_ns: object,
+        sample_rate_hz: object,
+        samples_m: object,
+        radius_m: object,
+        angle_rad: object,
+    ) -> None:
+        probe = self._probe(probe_id)
+        if probe is None:
+            return
+        src, cfg, stream = probe.source, self._cfg, probe.stream
+        issues: dict[str, str] = {}
+        t = _as_stamp(stamp_ns)
+        if t is None:
+            issues["stamp"] = f"invalid stamp {stamp_ns!r:.40}"
+        rate_problem = self._rate_problem(sample_rate_hz)
+        if rate_problem is not None:
+            issues["rate"] = rate_problem
+        x: FloatArray | None = None
+        try:
+            x = np.asarray(samples_m, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            issues["samples"] = "samples are not numbers"
+        if x is not None:
+            if x.ndim != 1:
+                issues["samples"] = f"samples must be a 1-D array, got shape {x.shape}"
+            elif x.size == 0:
+                issues["empty"] = "empty frame"
+            else:
+                finite = np.isfinite(x)
+                if not finite.all():
+                    bad = int(x.size - np.count_nonzero(finite))
+                    issues["nan"] = f"{bad} of {x.size} samples are NaN/inf"
+                else:
+                    peak = float(np.max(np.abs(x)))
+                    if peak >= cfg.saturation_m:
+                        issues["saturated"] = (
+                            f"saturated: |x| reached {peak:.3g} m (range {cfg.saturation_m:g} m)"
+                        )
+        order_bad = False
+        if t is not None and stream.last_stamp_ns is not None and t <= stream.last_stamp_ns:
+            what = "duplicate" if t == stream.last_stamp_ns else "out-of-order"
+            issues["order"] = (
+                f"{what} frame stamp ({(t - stream.last_stamp_ns) / NS_PER_S:+.4f} s "
+                "from the newest)"
+            )
+            order_bad = True
+        if issues:
+            for kind, text in issues.items():
+                self._faults.set((src, kind), f"{src}: {text}")
+            self._faults.clear_source(src, _FRAME_KINDS - set(issues))
+            if set(issues) - {"order"}:
+                stream.restart()  # the data of this frame's time span is lost
+                if t is not None and not order_bad:
+                    stream.note_stamp(t)
+            return
+        assert x is not None and t is not None
+        self._faults.clear_source(src, _FRAME_KINDS)
+        fs = float(sample_rate_hz)  # type: ignore[arg-type]
+        for event in stream.push(t, fs, x):
+            self._faults.pulse((src, event.kind), f"{src}: {event.detail}")
+        r, a = _as_float(radius_m), _as_float(angle_rad)
+        if r is not None and (math.isnan(r) or (math.isfinite(r) and r >= 0)):
+            probe.radius_m = r
+            self._faults.clear((src, "position"))
+        else:
+            self._faults.set((src, "position"), f"{src}: impossible radius {radius_m!r:.40} m")
+        if a is not None and (math.isnan(a) or math.isfinite(a)):
+            probe.angle_rad = a
+
+    # -- analysis ------------------------------------------------------------------------
+    def _latest_speed(self) -> tuple[int | None, float]:
+        last = self._speed.last()
+        return (None, math.nan) if last is None else last
+
+    def _speed_trend(self) -> float:
+        """Regression slope (rpm/s) of the speed over the trend window; NaN if unknown."""
+        last = self._speed.last()
+        if last is None:
+            return math.nan
+        if self._trend_cache[0] == last[0]:
+            return self._trend_cache[1]
+        w_ns = round(self._cfg.speed_trend_window_s * NS_PER_S)
+        t, v = self._speed.since(last[0] - w_ns)
+        trend = math.nan
+        if t.size >= 3 and (t[-1] - t[0]) >= 0.25 * w_ns:
+            ts = (t - t[-1]) / NS_PER_S
+            tc = ts - ts.mean()
+            trend = float(np.dot(tc, v - v.mean()) / np.dot(tc, tc))
+        self._trend_cache = (last[0], trend)
+        return trend
+
+    def _refresh_spectra(self, now: int) -> bool:
+        """Recompute the spectra of probes with new samples; True if any changed."""
+        cfg = self._cfg
+        _, speed = self._latest_speed()
+        changed = False
+        for probe in self._probes.values():
+            stream = probe.stream
+            if stream.generation != probe.seen_generation:
+                probe.seen_generation = stream.generation
+                probe.spectrum = None
+                probe.growth.clear()
+                changed = True
+            if stream.total == probe.seen_total or stream.ring is None or stream.end_ns is None:
+                continue
+            probe.seen_total = stream.total
+            fs = stream.sample_rate_hz
+            ring = stream.ring
+            n_flat = min(ring.count, round(cfg.flat_window_s * fs))
+            key = (probe.source, "flat")
+            if n_flat >= FLAT_MIN_SAMPLES:
+                sd = float(np.std(ring.latest(n_flat)))
+                if sd < cfg.flat_std_floor_m:
+                    self._faults.set(
+                        key,
+                        f"{probe.source}: flat line (std {sd:.2g} m over {n_flat / fs:.2f} s, "
+                        f"floor {cfg.flat_std_floor_m:g} m)",
+                    )
+                else:
+                    self._faults.clear(key)
+            spec = welch_spectrum(
+                probe.pid,
+                ring.latest(math.ceil(cfg.window_s * fs)),
+                fs,
+                stream.end_ns,
+                speed,
+                cfg.window_s,
+                cfg.segment_s,
+                cfg.min_freq_hz,
+                cfg.max_freq_hz,
+            )
+            if spec is not None:
+                probe.spectrum = spec
+                probe.growth.add(spec)
+                changed = True
+        return changed
+
+    def _analyse(self, now: int) -> None:
+        cfg, fmap = self._cfg, self._map
+        _, speed = self._latest_speed()
+        lines = tuple(fmap.predicted_lines(speed)) if math.isfinite(speed) else ()
+        timeout_ns = cfg.probe_timeout_s * NS_PER_S
+        found: list[Peak] = []
+        spectra: dict[str, Spectrum] = {}
+        for probe in self._probes.values():
+            spec = probe.spectrum
+            if spec is None or now - spec.end_stamp_ns > timeout_ns:
+                continue
+            spectra[probe.pid] = spec
+            raw = find_peaks(spec, cfg.peak_snr, cfg.min_peak_amplitude_m, cfg.max_peaks)
+            df = spec.resolution_hz
+            tols = [max(1.5 * df, min(cfg.match_tolerance(p.freq_hz), 3.0 * df)) for p in raw]
+            rates = probe.growth.rates([p.freq_hz for p in raw], tols)
+            for raw_peak, g in zip(raw, rates, strict=True):
+                found.append(
+                    match_peak(
+                        raw_peak.freq_hz, raw_peak.amplitude_m, lines, speed, cfg, g, probe.pid
+                    )
+                )
+        peaks = merge_peaks(found, cfg, cfg.max_peaks)
+        vibration = next((p for p in peaks if p.kind != RUNOUT), None)
+        dominant = vibration if vibration is not None else (peaks[0] if peaks else None)
+        # The component of the zone the speed is in (or next to): on an unstable line or
+        # at the zone's frequency.
+        component = None
+        zone = self._zone_for_component(speed)
+        if zone is not None:
+            targets = [zone.frequency_hz] + [ln.freq_hz for ln in lines if ln.growth_rate_1_s > 0]
+            for p in peaks:
+                if p.kind != RUNOUT and any(
+                    abs(p.freq_hz - f) <= cfg.match_tolerance(f) for f in targets
+                ):
+                    component = p
+                    break
+        lockin = self._analysis.lockin
+        if spectra:
+            t_data = max(s.end_stamp_ns for s in spectra.values())
+            self._lockin.add(t_data, vibration.freq_hz if vibration is not None else math.nan)
+            w_ns = round(cfg.lockin_window_s * NS_PER_S)
+            st, sv = self._speed.since(t_data - w_ns)
+            lockin = self._lockin.evaluate(st, sv)
+        else:
+            lockin = NOT_LOCKED
+        shown = None
+        if dominant is not None and dominant.probe_id in spectra:
+            shown = spectra[dominant.probe_id]
+        elif spectra:
+            shown = next(iter(spectra.values()))
+        self._analysis = _Analysis(peaks, vibration, dominant, component, lockin, shown, lines)
+
+    def _zone_for_component(self, speed: float) -> Zone | None:
+        if not math.isfinite(speed):
+            return None
+        zone = self._map.zone_at(speed)
+        if zone is not None:
+            return zone
+        near, dist = self._map.nearest_zone(speed)
+        cfg = self._cfg
+        return near if dist <= cfg.approach_margin_rpm + cfg.hysteresis_rpm else None
+
+    # -- staleness -----------------------------------------------------------------------
+    def _stale_reasons(self, now: int) -> list[str]:
+        cfg = self._cfg
+        out: list[str] = []
+        ahead_ns = cfg.probe_timeout_s * NS_PER_S
+        t_speed, _ = self._latest_speed()
+        if t_speed is None:
+            out.append("speed: no speed received")
+        else:
+            age = (now - t_speed) / NS_PER_S
+            if age > cfg.speed_timeout_s:
+                out.append(f"speed: no data for {age:.1f} s")
+            self._clock_check("speed", t_speed, now, cfg.speed_timeout_s * NS_PER_S)
+        for pid in cfg.expected_probes:
+            if pid not in self._probes:
+                out.append(f"probe {pid}: no data received")
+        if not self._probes and not cfg.expected_probes:
+            out.append("probes: no probe data received")
+        ready = 0
+        best_fill = 0.0
+        for probe in self._probes.values():
+            end = probe.stream.end_ns
+            if end is None:
+                out.append(f"{probe.source}: no valid data received")
+                continue
+            age = (now - end) / NS_PER_S
+            if age > cfg.probe_timeout_s:
+                out.append(f"{probe.source}: no data for {age:.1f} s")
+            self._clock_check(probe.source, end, now, ahead_ns)
+            if probe.spectrum is not None:
+                ready += 1
+            else:
+                fs = probe.stream.sample_rate_hz
+                need = segment_length(fs, cfg.segment_s)
+                best_fill = max(best_fill, probe.stream.count / need)
+        if self._probes and ready == 0 and not out:
+            out.append(
+                f"probes: collecting data ({min(best_fill, 1.0) * cfg.segment_s:.1f} of "
+                f"{cfg.segment_s:g} s)"
+            )
+        return out
+
+    def _clock_check(self, source: str, stamp: int, now: int, tol_ns: float) -> None:
+        key = (source, "clock")
+        if stamp - now > tol_ns:
+            self._faults.set(
+                key,
+                f"{source}: data stamped {(stamp - now) / NS_PER_S:.1f} s ahead of the clock",
+            )
+        else:
+            self._faults.clear(key)
+
+    # -- update --------------------------------------------------------------------------
+    def _update(self, now_ns: object) -> Assessment:
+        now = _as_stamp(now_ns)
+        if now is None:
+            self._faults.set(("monitor", "clock"), f"monitor: invalid now_ns {now_ns!r:.40}")
+            now = self._last_now
+        else:
+            self._faults.clear(("monitor", "clock"))
+        self._faults.clear(("monitor", "internal"))
+        self._last_now = now
+        cfg, fmap = self._cfg, self._map
+        last = self._last_spectrum_now
+        if last is None or now - last >= self._period_ns or now < last:
+            self._last_spectrum_now = now
+            if self._refresh_spectra(now):
+                self._analyse(now)
+        stale = tuple(self._stale_reasons(now))
+        self._faults.tick(now)
+        faults = self._faults.messages()
+        an = self._analysis
+
+        _, speed = self._latest_speed()
+        trend = self._speed_trend()
+        zone: Zone | None = None
+        in_zone = False
+        dist = crit_dist = math.inf
+        crit: CriticalSpeed | None = None
+        heading = ""
+        if math.isfinite(speed):
+            inside = fmap.zone_at(speed)
+            near, dist = fmap.nearest_zone(speed)
+            zone = inside if inside is not None else near
+            in_zone = inside is not None
+            crit, crit_dist = fmap.nearest_critical(speed)
+            heading = self._heading(speed, trend, dist, crit_dist)
+
+        amp = an.vibration.amplitude_m if an.vibration is not None else 0.0
+        comp = an.zone_component
+        growing = (
+            comp is not None
+            and math.isfinite(comp.growth_rate_1_s)
+            and comp.growth_rate_1_s >= cfg.growth_threshold_1_s
+        )
+        keep = 1.0 - cfg.amplitude_hysteresis_ratio
+        hyst = cfg.hysteresis_rpm
+        conditions = {
+            State.SENSOR_FAULT: Condition(bool(faults), bool(faults)),
+            State.STALE: Condition(bool(stale), bool(stale)),
+            State.LOCKED_IN: Condition(an.lockin.entry, an.lockin.hold),
+            State.FLUTTER: Condition(
+                (in_zone and growing) or amp >= cfg.flutter_amplitude_m,
+                (dist <= hyst and comp is not None) or amp >= cfg.flutter_amplitude_m * keep,
+            ),
+            State.RESONANCE: Condition(
+                crit_dist <= cfg.critical_margin_rpm and amp >= cfg.resonance_amplitude_m,
+                crit_dist <= cfg.critical_margin_rpm + hyst
+                and amp >= cfg.resonance_amplitude_m * keep,
+            ),
+            State.APPROACHING: Condition(
+                dist <= cfg.approach_margin_rpm
+                or crit_dist <= cfg.critical_margin_rpm
+                or bool(heading),
+                dist <= cfg.approach_margin_rpm + hyst
+                or crit_dist <= cfg.critical_margin_rpm + hyst
+                or bool(heading),
+            ),
+        }
+        state = self._alarm.step(now, conditions)
+        rec = self._recommendation(speed)
+        locked = self._alarm.raised(State.LOCKED_IN)
+        situation = Situation(
+            state=state,
+            speed_rpm=speed,
+            zone=zone,
+            in_zone=in_zone,
+            distance_to_zone_rpm=dist,
+            critical=crit,
+            distance_to_critical_rpm=crit_dist,
+            heading=heading,
+            vibration=an.vibration,
+            zone_component=comp,
+            lockin=an.lockin,
+            faults=faults,
+            stale=stale,
+            recommendation=rec,
+            flutter_amplitude_m=cfg.flutter_amplitude_m,
+        )
+        dom = an.dominant
+        nan = math.nan
+        return Assessment(
+            stamp_ns=now,
+            state=state,
+            level=STATE_LEVEL[state],
+            speed_rpm=speed,
+            speed_trend_rpm_s=trend,
+            zone_label=zone_label(zone) if zone is not None else "",
+            zone_start_rpm=zone.start_rpm if zone is not None else nan,
+            zone_end_rpm=zone.end_rpm if zone is not None else nan,
+            distance_to_zone_rpm=dist if zone is not None else nan,
+            in_zone=in_zone,
+            critical_rpm=crit.rpm if crit is not None else nan,
+            distance_to_critical_rpm=crit_dist if crit is not None else nan,
+            dominant_freq_hz=dom.freq_hz if dom is not None else nan,
+            matched_line=dom.label if dom is not None else "",
+            matched_line_freq_hz=dom.line_freq_hz if dom is not None else nan,
+            growth_rate_1_s=dom.growth_rate_1_s if dom is not None else nan,
+            amplitude_m=dom.amplitude_m if dom is not None else nan,
+            dominant_probe_id=dom.probe_id if dom is not None else "",
+            locked_in=locked,
+            message=compose(situation),
+            faults=faults + stale,
+            recommendation=rec,
+            peaks=an.peaks,
+            spectrum=an.spectrum,
+        )
+
+    def _heading(self, speed: float, trend: float, dist: float, crit_dist: float) -> str:
+        """Plain description if the speed trend reaches a zone / critical speed within
+        the horizon (and it is not already within the approach margin), else ``""``."""
+        cfg = self._cfg
+        if not math.isfinite(trend) or trend == 0.0 or cfg.approach_horizon_s == 0.0:
+            return ""
+        ahead = speed + trend * cfg.approach_horizon_s
+        lo, hi = min(speed, ahead), max(speed, ahead)
+        best: tuple[float, str] | None = None
+        for z in self._map.zones:
+            if z.start_rpm <= hi and z.end_rpm >= lo and not z.contains(speed):
+                edge = z.start_rpm if trend > 0 else z.end_rpm
+                eta = (edge - speed) / trend
+                if best is None or eta < best[0]:
+                    best = (eta, f"heading into {z.kind} zone {zone_label(z)}")
+        for c in self._map.critical_speeds:
+            if lo <= c.rpm <= hi:
+                eta = (c.rpm - speed) / trend
+                if best is None or eta < best[0]:
+                    best = (eta, f"heading for critical speed {c.rpm:.0f} rpm")
+        if best is None:
+            return ""
+        return f"{best[1]} at {trend:+.0f} rpm/s, in about {max(best[0], 0.0):.1f} s"
+
+    def _recommendation(self, speed: float) -> Recommendation:
+        cached = self._rec_cache
+        if cached is not None and (
+            cached[0] == speed or (math.isnan(cached[0]) and math.isnan(speed))
+        ):
+            return cached[1]
+        rec = recommend(speed, self._windows, self._map, self._cfg)
+        self._rec_cache = (speed, rec)
+        return rec
+
+    def _fallback(self, now_ns: object) -> Assessment:
+        """Minimal SENSOR_FAULT assessment when the update itself failed."""
+        now = _as_stamp(now_ns)
+        nan = math.nan
+        faults = self._faults.messages()
+        rec = Recommendation(nan, nan, nan, nan, 0, False, "monitor error: no recommendation")
+        return Assessment(
+            stamp_ns=self._last_now if now is None else now,
+            state=State.SENSOR_FAULT,
+            level=STATE_LEVEL[State.SENSOR_FAULT],
+            speed_rpm=nan,
+            speed_trend_rpm_s=nan,
+            zone_label="",
+            zone_start_rpm=nan,
+            zone_end_rpm=nan,
+            distance_to_zone_rpm=nan,
+            in_zone=False,
+            critical_rpm=nan,
+            distance_to_critical_rpm=nan,
+            dominant_freq_hz=nan,
+            matched_line="",
+            matched_line_freq_hz=nan,
+            growth_rate_1_s=nan,
+            amplitude_m=nan,
+            dominant_probe_id="",
+            locked_in=False,
+            message=f"SENSOR FAULT: {faults[0] if faults else 'monitor error'}. Flutter "
+            "monitoring is unreliable.",
+            faults=faults,
+            recommendation=rec,
+        )

@@ -1,0 +1,80 @@
+"""Random excitation: band-limited white-noise point forces (air turbulence, cutting).
+
+Each force is Gaussian white noise of a given RMS (N), held for ``hold`` samples (a
+zero-order hold at fs / hold), which makes it white up to about fs / (2 hold) Hz: the
+band-limited excitation. The random stream is consumed in time order (all channels of
+one hold interval, then the next), so the forces do not depend on how the run is split
+into blocks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from ..solver.model import DiskModel
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Golden angle (rad): successive excitation points turn by it, so no mode's nodal
+#: diameters can hide them all.
+GOLDEN_ANGLE_RAD = math.pi * (3.0 - math.sqrt(5.0))
+#: Excitation points lie between these fractions of the way from the hole to the rim.
+EXCITATION_SPAN = (0.45, 0.95)
+
+
+def excitation_points(model: DiskModel, count: int) -> list[tuple[float, float]]:
+    """Fixed turbulence force points (r_m, theta_rad) spread over the outer disk.
+
+    Radii step through ``EXCITATION_SPAN`` of (a, b) by a low-discrepancy sequence,
+    angles by the golden angle (offset 0.3 rad). They depend on the model only.
+    """
+    a, b = model.geometry.inner_radius_m, model.geometry.outer_radius_m
+    lo, hi = EXCITATION_SPAN
+    out = []
+    for i in range(count):
+        frac = ((i + 0.5) * 0.6180339887498949) % 1.0
+        r = a + (b - a) * (lo + (hi - lo) * frac)
+        out.append((r, 0.3 + i * GOLDEN_ANGLE_RAD))
+    return out
+
+
+class HeldNoise:
+    """Gaussian white noise of RMS ``rms`` on ``channels`` channels, held ``hold`` samples.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The stream (owned: nothing else should draw from it).
+    channels : int
+    hold : int
+        Samples each value is held for (>= 1).
+    rms : float
+        Standard deviation of each value.
+    """
+
+    def __init__(self, rng: np.random.Generator, channels: int, hold: int, rms: float) -> None:
+        self._rng = rng
+        self._channels = channels
+        self._hold = hold
+        self._rms = rms
+        self._current = np.zeros(channels)
+        self._remaining = 0
+
+    def take(self, n: int) -> FloatArray:
+        """The next ``n`` samples, shape (channels, n)."""
+        out = np.empty((self._channels, n))
+        pos = min(self._remaining, n)
+        if pos:
+            out[:, :pos] = self._current[:, None]
+            self._remaining -= pos
+        rest = n - pos
+        if rest > 0:
+            count = -(-rest // self._hold)
+            values = self._rng.standard_normal((count, self._channels)).T * self._rms
+            out[:, pos:] = np.repeat(values, self._hold, axis=1)[:, :rest]
+            self._current = values[:, -1].copy()
+            self._remaining = count * self._hold - rest
+        return out

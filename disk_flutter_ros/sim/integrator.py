@@ -1,0 +1,245 @@
+"""Exact block integration of the spinning disk's linear modal dynamics.
+
+Within a block the speed (and any cutting traction) is constant, so x' = A x + B u with
+x = [q, q'] (M = I) is linear time-invariant. With A = V diag(lambda) V^-1 and modal
+coordinates z = V^-1 x, each mode obeys z' = lambda z + (V^-1 B) u exactly, and with the
+forcing held constant over each sample interval dt (zero-order hold):
+
+    z[k+1] = p z[k] + g (V^-1 B) u[k],   p = exp(lambda dt),  g = (p - 1) / lambda.
+
+This is the exact discretisation (no truncation error, only rounding). A block of L
+samples is advanced in one vectorised step with the cumulative form
+
+    z[k] = p^k (z[0] + sum_{i<k} p^-(i+1) c[i]),   c[i] = g (V^-1 B) u[i],
+
+whose rounding error stays relative to z (the terms that grow as p^-i are multiplied
+back by p^k); blocks are split so that |Re lambda| dt L <= ``MAX_EXPONENT``.
+
+The state is real, so of each complex-conjugate pair only the member with positive
+frequency is integrated and counted twice (``weight`` = 2): x = Re(V (weight z)). Real
+eigenvalues have weight 1. Modes above a cut-off frequency are dropped from integration
+and readout (their state is discarded when the basis changes), unless unstable.
+
+Amplitude-dependent damping (the saturating nonlinearity) enters as an extra real decay
+rate d_j >= 0 per mode, frozen over the block: z_j[k] is multiplied by exp(-d_j k dt).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import scipy.linalg
+
+from ..errors import SolverError
+from ..solver.system import DiskSystem
+
+FloatArray = npt.NDArray[np.float64]
+ComplexArray = npt.NDArray[np.complex128]
+
+#: Largest |Re lambda| * dt * (samples per vectorised step): bounds exp() in the
+#: cumulative form far from overflow.
+MAX_EXPONENT = 50.0
+#: Angles on the rim used to find a mode's peak rim displacement.
+RIM_ANGLES = 72
+
+
+def state_matrix(system: DiskSystem, omega_rad_s: float, traction_pa: float = 0.0) -> FloatArray:
+    """A(Omega) of x' = A x with an extra outer-edge traction (K += traction * k_edge_outer)."""
+    A = system.state_matrix(omega_rad_s)
+    if traction_pa != 0.0:
+        m = system.size
+        A[m:, :m] -= traction_pa * system.k_edge_outer
+    return A
+
+
+def shape_matrix(system: DiskSystem, points: Sequence[tuple[float, float]]) -> FloatArray:
+    """Rows: basis values at points (r_m, theta_rad); w = row . q, shape (len(points), m)."""
+    if not points:
+        return np.zeros((0, system.size))
+    return np.array([system.shape_vector(float(r), float(t)) for r, t in points])
+
+
+def rim_matrix(system: DiskSystem) -> FloatArray:
+    """Basis values on ``RIM_ANGLES`` equally spaced rim points, shape (RIM_ANGLES, m)."""
+    b = system.model.geometry.outer_radius_m
+    theta = np.linspace(0.0, 2 * np.pi, RIM_ANGLES, endpoint=False)
+    return shape_matrix(system, [(b, float(t)) for t in theta])
+
+
+@dataclass(frozen=True)
+class ModalBasis:
+    """The kept eigenmodes of A at one speed, with their input, output and rim gains.
+
+    Attributes
+    ----------
+    eigenvalues : complex array (k,)
+        lambda = sigma + i omega, rad/s; omega >= 0.
+    weight : float array (k,)
+        2 for a complex mode (stands for its conjugate too), 1 for a real one.
+    right : complex array (2m, k)
+        Right eigenvectors (columns of V) of the kept modes.
+    left : complex array (k, 2m)
+        The matching rows of V^-1.
+    input_gain : complex array (k, n_in)
+        V^-1 B for force inputs B = [0; shape rows^T] (N -> modal acceleration).
+    output_gain : complex array (n_out, k)
+        weight * C V[:m]: the readout is Re(output_gain @ z), m.
+    rim_gain : float array (k,)
+        weight * max over the rim of |phi(b, theta) . V[:m]|: peak rim displacement (m)
+        per unit |z|.
+    dropped : int
+        Number of positive-frequency modes dropped by the cut-off.
+    condition : float
+        1-norm condition estimate ||V||_1 ||V^-1||_1 of the full eigenvector matrix.
+    """
+
+    eigenvalues: ComplexArray
+    weight: FloatArray
+    right: ComplexArray
+    left: ComplexArray
+    input_gain: ComplexArray
+    output_gain: ComplexArray
+    rim_gain: FloatArray
+    dropped: int
+    condition: float
+
+    @property
+    def size(self) -> int:
+        return int(self.eigenvalues.size)
+
+    def to_state(self, z: ComplexArray) -> FloatArray:
+        """Physical state x = [q, q'] of modal coordinates z (real)."""
+        return np.real(self.right @ (self.weight * z))
+
+    def from_state(self, x: FloatArray) -> ComplexArray:
+        """Modal coordinates of a physical state (projection on the kept modes)."""
+        return self.left @ x
+
+    def amplitudes_m(self, z: ComplexArray) -> FloatArray:
+        """Peak rim displacement of each mode, m."""
+        return self.rim_gain * np.abs(z)
+
+
+def modal_basis(A: FloatArray, input_shapes: FloatArray, output_shapes: FloatArray,
+                rim_shapes: FloatArray, max_freq_hz: float) -> ModalBasis:
+    """Eigen-decompose A and keep the modes up to ``max_freq_hz`` (and every unstable one).
+
+    Parameters
+    ----------
+    A : (2m, 2m) state matrix.
+    input_shapes : (n_in, m) basis values at the force points.
+    output_shapes : (n_out, m) basis values at the probe points.
+    rim_shapes : (n_rim, m) basis values on the rim.
+    max_freq_hz : float
+        Modes with frequency above this (Hz) are dropped unless sigma > 0.
+    """
+    m = A.shape[0] // 2
+    try:
+        lam, V = scipy.linalg.eig(A, check_finite=False)
+        W = scipy.linalg.inv(V, check_finite=False)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SolverError(f"eigen-decomposition of the state matrix failed: {exc}") from exc
+    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(W))):
+        raise SolverError("non-finite eigen-decomposition of the state matrix")
+    condition = float(np.linalg.norm(V, 1) * np.linalg.norm(W, 1))
+    physical = lam.imag >= 0.0  # LAPACK returns real eigenvalues with imag exactly 0
+    low = lam.imag <= 2 * np.pi * max_freq_hz
+    keep = physical & (low | (lam.real > 0))
+    dropped = int(np.count_nonzero(physical & ~keep))
+    order = np.flatnonzero(keep)
+    order = order[np.lexsort((lam.real[order], lam.imag[order]))]
+    lam, V, W = lam[order], V[:, order], W[order, :]
+    weight = np.where(lam.imag > 0, 2.0, 1.0)
+    Vq = V[:m]
+    rim = np.abs(rim_shapes @ Vq).max(axis=0) if rim_shapes.size else np.zeros(lam.size)
+    return ModalBasis(
+        eigenvalues=lam,
+        weight=weight,
+        right=V,
+        left=W,
+        input_gain=W[:, m:] @ input_shapes.T,
+        output_gain=(output_shapes @ Vq) * weight[None, :],
+        rim_gain=weight * rim,
+        dropped=dropped,
+        condition=condition,
+    )
+
+
+class BlockPropagator:
+    """Advances the modal coordinates of one :class:`ModalBasis` over blocks of samples.
+
+    Parameters
+    ----------
+    basis : ModalBasis
+    dt_s : float
+        Sample interval, s.
+    max_samples : int
+        Longest block that will be asked for (samples).
+    """
+
+    def __init__(self, basis: ModalBasis, dt_s: float, max_samples: int) -> None:
+        self.basis = basis
+        self.dt_s = float(dt_s)
+        lam = basis.eigenvalues
+        sig = float(np.max(np.abs(lam.real), initial=0.0))
+        limit = int(MAX_EXPONENT / (sig * dt_s)) if sig > 0 else max_samples
+        self.chunk = max(1, min(int(max_samples), limit))
+        lam_dt = lam * dt_s
+        k = np.arange(1, self.chunk + 1)
+        expo = lam_dt[:, None] * k[None, :]
+        self._grow = np.exp(expo)  # p^k, k = 1..chunk
+        self._shrink = np.exp(-expo)  # p^-k, k = 1..chunk
+        small = np.abs(lam_dt) < 1e-12
+        gain = np.where(small, dt_s * (1 + lam_dt / 2), np.expm1(lam_dt) / np.where(small, 1, lam))
+        self._input = gain[:, None] * basis.input_gain
+
+    def advance(self, z0: ComplexArray, u: FloatArray,
+                decay_1_s: FloatArray | None = None) -> tuple[FloatArray, ComplexArray]:
+        """Advance ``len`` = u.shape[1] samples.
+
+        Parameters
+        ----------
+        z0 : complex (k,)
+            Modal coordinates at the first sample.
+        u : float (n_in, L)
+            Forces (N) held over each sample interval.
+        decay_1_s : float (k,), optional
+            Extra per-mode decay rate (1/s) over the block (amplitude-dependent damping).
+
+        Returns
+        -------
+        y : float (n_out, L)
+            Readout at the L sample times (sample 0 reads z0), m.
+        z_end : complex (k,)
+            Modal coordinates one sample after the last one.
+        """
+        L = u.shape[1]
+        n_out = self.basis.output_gain.shape[0]
+        y = np.empty((n_out, L))
+        z = np.asarray(z0, dtype=complex)
+        damped: npt.NDArray[np.intp] | None = None
+        if decay_1_s is not None:
+            sel = np.flatnonzero(decay_1_s * self.dt_s * L > 1e-12)
+            damped = sel if sel.size else None
+        pos = 0
+        while pos < L:
+            n = min(self.chunk, L - pos)
+            c = self._input @ u[:, pos : pos + n]
+            c *= self._shrink[:, :n]
+            np.cumsum(c, axis=1, out=c)
+            c += z[:, None]
+            c *= self._grow[:, :n]  # c[:, j] = z[pos + j + 1]
+            if damped is not None and decay_1_s is not None:
+                # relative to the chunk start, whose state already carries earlier decay
+                steps = np.arange(1, n + 1) * self.dt_s
+                c[damped] *= np.exp(-np.outer(decay_1_s[damped], steps))
+            out = self.basis.output_gain @ c
+            y[:, pos] = np.real(self.basis.output_gain @ z)
+            if n > 1:
+                y[:, pos + 1 : pos + n] = out[:, : n - 1].real
+            z = c[:, -1].copy()
+            pos += n
+        return y, z

@@ -1,0 +1,343 @@
+"""The simulated saw: the solver's modal model integrated in time along a speed profile.
+
+Physics per block of ``SimConfig.block_duration_s`` (see :mod:`.integrator`):
+
+1. The drive (:mod:`.drive`) turns the commanded speed into the achieved speed over the
+   block (linear in time within it); with a weak drive, flutter can hold it back.
+2. The block is integrated at one constant speed: the mid-block achieved speed, rounded
+   to ``speed_resolution_rpm`` while the speed changes (exact when it does not), with
+   the cutting traction of a ``cut`` segment added to the outer edge. The modal basis
+   (eigen-decomposition) is cached per (speed, traction); when it changes, the physical
+   state x = [q, q'] carries over exactly (projected on the new kept modes).
+3. Forces: band-limited white-noise point forces at fixed points (turbulence), plus a
+   cutting point force during cuts (:mod:`.excitation`).
+4. Saturating nonlinearity: every eigenmode j gets an extra damping beta |a_j|^2, with
+   a_j its peak rim displacement at the block start, so its growth rate becomes
+   sigma_j - beta |a_j|^2 and an unstable mode settles on a limit cycle at
+   a* = sqrt(sigma_j / beta) (Landau). beta = 1 / saturation_amplitude_m^2 per second.
+5. Readout at every probe: the disk's lateral displacement w = phi(r_p, theta_p) . q,
+   plus 1x runout (using the rotor angle integrated from the smooth achieved speed),
+   white noise, clipping to +-probe_range_m, and scripted faults (:mod:`.probes`).
+
+Determinism: everything random comes from ``numpy.random.SeedSequence(seed)`` children
+(turbulence, cutting force, probe noise), so a seed gives the same bytes every run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict, deque
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ..solver.eigen import rad_s_from_rpm
+from ..solver.model import DiskModel
+from ..solver.system import DiskSystem, assemble
+from .config import SimConfig
+from .drive import Drive
+from .events import ProbeFrameData, SimEvent, SpeedSample
+from .excitation import HeldNoise, excitation_points
+from .integrator import (
+    BlockPropagator,
+    ModalBasis,
+    modal_basis,
+    rim_matrix,
+    shape_matrix,
+    state_matrix,
+)
+from .probes import FaultInjector, Probe, check_probes, default_probes, runout_m
+from .profile import SpeedProfile, parse_profile
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Above this condition estimate of V the eigenbasis is re-solved at a speed nudged by
+#: ``NUDGE_RPM`` (an exceptional point -- two coalescing eigenvalues -- makes V singular).
+CONDITION_LIMIT = 1e10
+NUDGE_RPM = (1e-6, -1e-6, 1e-4, -1e-4)
+
+
+@dataclass
+class RunLog:
+    """What happened in the last run (filled while the generator is consumed).
+
+    Attributes
+    ----------
+    block_start_s, block_speed_rpm : list of float
+        Start time of every block and the achieved speed there (the achieved speed is
+        linear within a block); the final entry is the end of the run.
+    truth_events : list of dict
+        Events observed in the dynamics: lock-in engaged / released, as
+        ``{t_s, expected_state, speed_rpm, note}``.
+    eigen_solves : int
+        Eigen-decompositions computed during the run (cache misses).
+    dropped_modes : int
+        Most positive-frequency modes dropped by the cut-off in any block.
+    """
+
+    block_start_s: list[float] = field(default_factory=list)
+    block_speed_rpm: list[float] = field(default_factory=list)
+    truth_events: list[dict[str, Any]] = field(default_factory=list)
+    eigen_solves: int = 0
+    dropped_modes: int = 0
+
+    def locked_intervals_s(self) -> list[tuple[float, float]]:
+        """(start, end) times during which the drive was locked."""
+        out: list[tuple[float, float]] = []
+        start: float | None = None
+        for ev in self.truth_events:
+            if ev["note"].startswith("lock-in engaged"):
+                start = ev["t_s"]
+            elif ev["note"].startswith("lock-in released") and start is not None:
+                out.append((start, ev["t_s"]))
+                start = None
+        if start is not None:
+            out.append((start, self.block_start_s[-1] if self.block_start_s else start))
+        return out
+
+
+class Simulator:
+    """A simulated guided splined saw with displacement probes.
+
+    Parameters
+    ----------
+    model : DiskModel
+        The disk (the solver's model; its edge loads apply throughout).
+    probes : sequence of Probe, optional
+        None: :func:`~disk_flutter_ros.sim.probes.default_probes` of the model.
+    config : SimConfig, optional
+        None: the defaults.
+    seed : int
+        Seed of every random stream.
+    system : DiskSystem, optional
+        The model's assembled matrices, if already at hand.
+
+    Raises
+    ------
+    ConfigError
+        Probes off the plate or duplicated, a fault on an unknown probe, a cut point off
+        the plate.
+    """
+
+    def __init__(self, model: DiskModel, probes: Sequence[Probe] | None = None,
+                 config: SimConfig | None = None, seed: int = 0,
+                 system: DiskSystem | None = None) -> None:
+        from ..errors import ConfigError
+
+        self.model = model
+        self.config = config if config is not None else SimConfig()
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ConfigError("seed", seed, "must be an integer >= 0")
+        self.seed = seed
+        self.probes = check_probes(probes if probes is not None else default_probes(model), model)
+        FaultInjector(self.probes, self.config.probe_faults, self.config.probe_range_m)
+        a, b = model.geometry.inner_radius_m, model.geometry.outer_radius_m
+        cut_r = self.config.cut_radius_fraction * b
+        if cut_r < a:
+            raise ConfigError(
+                "sim.cut_radius_fraction", self.config.cut_radius_fraction,
+                f"puts the cutting force at {cut_r:g} m, inside the hole (a = {a} m)",
+            )
+        self.system = system if system is not None else assemble(model)
+        cfg = self.config
+        points = excitation_points(model, cfg.excitation_points)
+        points.append((cut_r, cfg.cut_angle_rad))
+        self._input_shapes = shape_matrix(self.system, points)
+        self._output_shapes = shape_matrix(
+            self.system, [(p.radius_m, p.angle_rad) for p in self.probes]
+        )
+        self._rim_shapes = rim_matrix(self.system)
+        self._max_freq_hz = min(cfg.mode_cutoff_hz, cfg.sample_rate_hz / 2)
+        self._cache: OrderedDict[tuple[float, float], ModalBasis] = OrderedDict()
+        self.last_run = RunLog()
+
+    # -- modal bases -----------------------------------------------------------------------
+    def basis(self, speed_rpm: float, traction_pa: float = 0.0) -> ModalBasis:
+        """The (cached) kept eigenmodes at ``speed_rpm`` with an extra outer traction (Pa)."""
+        key = (float(speed_rpm), float(traction_pa))
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._cache.move_to_end(key)
+            return hit
+        best = self._solve(key[0], key[1])
+        for nudge in NUDGE_RPM:
+            if best.condition <= CONDITION_LIMIT:
+                break
+            trial = self._solve(key[0] + nudge, key[1])
+            if trial.condition < best.condition:
+                best = trial
+        self._cache[key] = best
+        if len(self._cache) > self.config.eigen_cache_size:
+            self._cache.popitem(last=False)
+        return best
+
+    def _solve(self, speed_rpm: float, traction_pa: float) -> ModalBasis:
+        self.last_run.eigen_solves += 1
+        A = state_matrix(self.system, rad_s_from_rpm(speed_rpm), traction_pa)
+        return modal_basis(
+            A, self._input_shapes, self._output_shapes, self._rim_shapes, self._max_freq_hz
+        )
+
+    def _block_speed(self, s0: float, s1: float) -> float:
+        mid = 0.5 * (s0 + s1)
+        q = self.config.speed_resolution_rpm
+        if s0 == s1 or q == 0:
+            return mid
+        return round(mid / q) * q
+
+    # -- the run ---------------------------------------------------------------------------
+    def _stamp(self, seconds_num: int, rate: float) -> int:
+        """start_ns + round(count / rate seconds), ns."""
+        return self.config.start_ns + round(seconds_num * 1e9 / rate)
+
+    def run(self, profile: SpeedProfile | str) -> Iterator[SimEvent]:
+        """Simulate ``profile``; yield SpeedSample and ProbeFrameData events.
+
+        Events come in non-decreasing ``stamp_ns`` order (a speed sample before a frame
+        with the same stamp; frames of one instant in probe order). Every probe frame has
+        ``samples_per_frame`` samples except possibly the last. Speed samples are taken at
+        k / speed_rate_hz for times before the profile's end. ``last_run`` is reset at the
+        start and filled as the generator is consumed.
+        """
+        if isinstance(profile, str):
+            profile = parse_profile(profile)
+        return self._run(profile)
+
+    def _run(self, profile: SpeedProfile) -> Iterator[SimEvent]:
+        cfg = self.config
+        log = RunLog()
+        self.last_run = log
+        fs = cfg.sample_rate_hz
+        dt = 1.0 / fs
+        block = cfg.block_samples
+        total = max(1, round(profile.duration_s * fs))
+        n_p = len(self.probes)
+        frame_len = cfg.samples_per_frame
+        beta = 0.0 if math.isinf(cfg.saturation_amplitude_m) else cfg.nonlinear_damping_1_s_m2
+
+        streams = np.random.SeedSequence(self.seed).spawn(3)
+        turbulence = HeldNoise(np.random.default_rng(streams[0]), cfg.excitation_points,
+                               cfg.force_hold_samples, cfg.excitation_force_rms_n)
+        cutting = HeldNoise(np.random.default_rng(streams[1]), 1, cfg.force_hold_samples,
+                            cfg.cut_force_rms_n)
+        noise_rng = np.random.default_rng(streams[2])
+        faults = FaultInjector(self.probes, cfg.probe_faults, cfg.probe_range_m)
+        drive = Drive(float(profile.speed_rpm(0.0)), cfg.lock_in_amplitude_m,
+                      cfg.lock_in_release_fraction, cfg.drive_catch_up_rpm_s)
+
+        b = self.model.geometry.outer_radius_m
+        key: tuple[float, float] | None = None
+        basis: ModalBasis | None = None
+        prop: BlockPropagator | None = None
+        z = np.zeros(0, dtype=complex)
+        rotor = 0.0
+        frame = np.empty((n_p, frame_len), dtype=np.float32)
+        fill = 0
+        frame_first = 0
+        pending: deque[SpeedSample] = deque()
+        next_speed = 0
+        speed_rate = cfg.speed_rate_hz
+        t_end = total / fs
+
+        def frames(length: int) -> list[ProbeFrameData]:
+            stamp = self._stamp(frame_first, fs)
+            return [
+                ProbeFrameData(p.probe_id, stamp, fs, p.radius_m, p.angle_rad,
+                               frame[i, :length].copy())
+                for i, p in enumerate(self.probes)
+            ]
+
+        for g0 in range(0, total, block):
+            n = min(block, total - g0)
+            t0, t1 = g0 * dt, (g0 + n) * dt
+            # 1. drive
+            amp = 0.0
+            if basis is not None and basis.size:
+                unstable = basis.eigenvalues.real > 0
+                if unstable.any():
+                    amp = float(basis.amplitudes_m(z)[unstable].max())
+            cmd = profile.speed_rpm(np.array([t0, t1]))
+            step = drive.step(float(cmd[0]), float(cmd[1]), t1 - t0, amp)
+            s0, s1 = step.start_rpm, step.end_rpm
+            log.block_start_s.append(t0)
+            log.block_speed_rpm.append(s0)
+            if step.change is not None:
+                engaged = step.change == "engaged"
+                log.truth_events.append({
+                    "t_s": t0,
+                    "expected_state": "LOCKED_IN" if engaged else "FLUTTER",
+                    "speed_rpm": s0,
+                    "note": (
+                        f"lock-in engaged: flutter rim amplitude {amp:.3g} m above "
+                        f"{cfg.lock_in_amplitude_m:g} m, the drive cannot raise the speed"
+                        if engaged else
+                        f"lock-in released: flutter rim amplitude {amp:.3g} m; the drive "
+                        "catches up with the command"
+                    ),
+                })
+            while next_speed * fs < (g0 + n) * speed_rate and next_speed / speed_rate < t_end:
+                ts = next_speed / speed_rate
+                v = s0 + (s1 - s0) * (ts - t0) / (t1 - t0)
+                pending.append(SpeedSample(self._stamp(next_speed, speed_rate), float(v)))
+                next_speed += 1
+            # 2. the block's linear system
+            t_mid = 0.5 * (t0 + t1)
+            traction = float(profile.traction_pa(t_mid))
+            new_key = (self._block_speed(s0, s1), traction)
+            if new_key != key:
+                new_basis = self.basis(*new_key)
+                z = (
+                    np.zeros(new_basis.size, dtype=complex) if basis is None
+                    else new_basis.from_state(basis.to_state(z))
+                )
+                basis, key = new_basis, new_key
+                prop = BlockPropagator(basis, dt, block)
+                log.dropped_modes = max(log.dropped_modes, basis.dropped)
+            assert basis is not None and prop is not None
+            # 3. forces, 4. nonlinearity
+            u = np.empty((cfg.excitation_points + 1, n))
+            u[:-1] = turbulence.take(n)
+            u[-1] = cutting.take(n)[0] * (1.0 if profile.cutting(t_mid) else 0.0)
+            decay = beta * basis.amplitudes_m(z) ** 2 if beta > 0 else None
+            y, z = prop.advance(z, u, decay)
+            # 5. probes
+            tau = np.arange(n) * dt
+            w0, w1 = rad_s_from_rpm(s0), rad_s_from_rpm(s1)
+            alpha = (w1 - w0) / (t1 - t0)
+            angle = rotor + w0 * tau + 0.5 * alpha * tau**2
+            rotor = (rotor + w0 * (t1 - t0) + 0.5 * alpha * (t1 - t0) ** 2) % (2 * np.pi)
+            if cfg.runout_amplitude_m > 0:
+                y += runout_m(self.probes, angle, cfg.runout_amplitude_m,
+                              cfg.runout_phase_rad, b)
+            if cfg.probe_noise_rms_m > 0:
+                y += noise_rng.standard_normal((n, n_p)).T * cfg.probe_noise_rms_m
+            np.clip(y, -cfg.probe_range_m, cfg.probe_range_m, out=y)
+            faults.apply(y, t0 + tau)
+            # emit
+            pos = 0
+            while pos < n:
+                k = min(frame_len - fill, n - pos)
+                frame[:, fill : fill + k] = y[:, pos : pos + k]
+                fill += k
+                pos += k
+                if fill == frame_len:
+                    stamp = self._stamp(frame_first, fs)
+                    while pending and pending[0].stamp_ns <= stamp:
+                        yield pending.popleft()
+                    yield from frames(frame_len)
+                    frame_first += frame_len
+                    fill = 0
+            horizon = self._stamp(frame_first, fs)
+            while pending and pending[0].stamp_ns <= horizon:
+                yield pending.popleft()
+        log.block_start_s.append(t_end)
+        log.block_speed_rpm.append(drive.speed_rpm)
+        if fill:
+            stamp = self._stamp(frame_first, fs)
+            while pending and pending[0].stamp_ns <= stamp:
+                yield pending.popleft()
+            yield from frames(fill)
+        yield from pending
