@@ -214,9 +214,9 @@ def _chains(grid: Sequence[float], probe: _Probe) -> list[_Chain]:
                 still_open.append(ch)
             else:
                 ch.after = (rpm, float(f[j]) if j >= 0 else ch.expected(rpm))
-        for j in np.flatnonzero(lam.real > tol):
-            if int(j) not in used:
-                ch = _Chain([rpm], [complex(lam[j])])
+        for new in np.flatnonzero(lam.real > tol).tolist():
+            if new not in used:
+                ch = _Chain([rpm], [complex(lam[new])])
                 chains.append(ch)
                 still_open.append(ch)
         open_chains = still_open
