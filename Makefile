@@ -7,9 +7,12 @@ OUT     ?= out
 
 # ROS hygiene for every job started from here: loopback discovery only, logs in a temp folder.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
-export ROS_LOG_DIR ?= $(CURDIR)/$(OUT)/ros_log
+export ROS_LOG_DIR ?= $(or $(TMPDIR),/tmp)/disk_flutter_ros-ros-log
+# One BLAS thread per process: the eigen solves are small and the machine has 2 cores.
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test lint bench convergence clean
 
 install: $(STAMP) ros
 
@@ -38,6 +41,9 @@ test: lint
 
 bench: install
 	$(VPY) benchmarks/run.py
+
+convergence: install
+	$(VPY) benchmarks/convergence.py
 
 clean:
 	rm -rf $(VENV) build $(OUT)

@@ -32,6 +32,7 @@ class Situation:
     stale: tuple[str, ...]
     recommendation: Recommendation
     flutter_amplitude_m: float
+    min_dwell_s: float
 
 
 def _um(x_m: float) -> str:
@@ -88,6 +89,14 @@ def _approach_text(s: Situation) -> str:
 def compose(s: Situation) -> str:
     """The operator message for situation ``s``."""
     st = s.state
+    if st in (State.SENSOR_FAULT, State.STALE) and not (
+        s.faults if st is State.SENSOR_FAULT else s.stale
+    ):
+        what = "SENSOR FAULT" if st is State.SENSOR_FAULT else "NO DATA"
+        return (
+            f"{what} until recently: the data looks good again; it is being confirmed for "
+            f"{s.min_dwell_s:g} s before the flutter status is trusted."
+        )
     if st is State.SENSOR_FAULT:
         return (
             f"SENSOR FAULT: {_list(s.faults)}. Flutter monitoring is unreliable: check that "

@@ -590,6 +590,7 @@ class Monitor:
             stale=stale,
             recommendation=rec,
             flutter_amplitude_m=cfg.flutter_amplitude_m,
+            min_dwell_s=cfg.min_dwell_s,
         )
         dom = an.dominant
         nan = math.nan

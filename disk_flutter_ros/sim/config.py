@@ -89,7 +89,8 @@ class SimConfig:
         start_ns: stamp of the profile start, ns; every stamp is start_ns + time since.
     Integration
         block_duration_s: the speed (and the cutting traction) is held constant over
-            blocks of this length; within a block the linear part is advanced exactly.
+            blocks of this length (rounded to whole force holds); within a block the
+            linear part is advanced exactly.
         speed_resolution_rpm: while the speed changes, the block speed is rounded to a
             multiple of this, so eigen-decompositions are reused (0: exact every block).
             A block whose speed does not change uses the exact speed.
@@ -202,8 +203,9 @@ class SimConfig:
     # -- derived ---------------------------------------------------------------------------
     @property
     def block_samples(self) -> int:
-        """Samples per integration block (>= 1)."""
-        return max(1, round(self.block_duration_s * self.sample_rate_hz))
+        """Samples per integration block: block_duration_s rounded to whole force holds."""
+        hold = self.force_hold_samples
+        return hold * max(1, round(self.block_duration_s * self.sample_rate_hz / hold))
 
     @property
     def force_hold_samples(self) -> int:

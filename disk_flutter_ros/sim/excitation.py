@@ -2,9 +2,9 @@
 
 Each force is Gaussian white noise of a given RMS (N), held for ``hold`` samples (a
 zero-order hold at fs / hold), which makes it white up to about fs / (2 hold) Hz: the
-band-limited excitation. The random stream is consumed in time order (all channels of
-one hold interval, then the next), so the forces do not depend on how the run is split
-into blocks.
+band-limited excitation (its spectrum has the sinc^2 shape of the hold, with nulls at
+multiples of fs / hold). The random stream is consumed in time order, so the forces do
+not depend on how the run is split into blocks.
 """
 
 from __future__ import annotations
@@ -42,39 +42,25 @@ def excitation_points(model: DiskModel, count: int) -> list[tuple[float, float]]
 
 
 class HeldNoise:
-    """Gaussian white noise of RMS ``rms`` on ``channels`` channels, held ``hold`` samples.
+    """Gaussian white noise of RMS ``rms`` on ``channels`` channels, one value per hold.
 
     Parameters
     ----------
     rng : numpy.random.Generator
         The stream (owned: nothing else should draw from it).
     channels : int
-    hold : int
-        Samples each value is held for (>= 1).
     rms : float
         Standard deviation of each value.
+
+    Values are drawn in time order (all channels of one hold, then the next), so the
+    sequence does not depend on how many are taken at a time.
     """
 
-    def __init__(self, rng: np.random.Generator, channels: int, hold: int, rms: float) -> None:
+    def __init__(self, rng: np.random.Generator, channels: int, rms: float) -> None:
         self._rng = rng
         self._channels = channels
-        self._hold = hold
         self._rms = rms
-        self._current = np.zeros(channels)
-        self._remaining = 0
 
-    def take(self, n: int) -> FloatArray:
-        """The next ``n`` samples, shape (channels, n)."""
-        out = np.empty((self._channels, n))
-        pos = min(self._remaining, n)
-        if pos:
-            out[:, :pos] = self._current[:, None]
-            self._remaining -= pos
-        rest = n - pos
-        if rest > 0:
-            count = -(-rest // self._hold)
-            values = self._rng.standard_normal((count, self._channels)).T * self._rms
-            out[:, pos:] = np.repeat(values, self._hold, axis=1)[:, :rest]
-            self._current = values[:, -1].copy()
-            self._remaining = count * self._hold - rest
-        return out
+    def take(self, count: int) -> FloatArray:
+        """The next ``count`` held values, shape (channels, count)."""
+        return self._rng.standard_normal((count, self._channels)).T * self._rms

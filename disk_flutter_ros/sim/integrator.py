@@ -168,78 +168,134 @@ def modal_basis(A: FloatArray, input_shapes: FloatArray, output_shapes: FloatArr
     )
 
 
+@dataclass(frozen=True)
+class _Tables:
+    """Per-eigenvalue constants of the held-force discretisation (see BlockPropagator)."""
+
+    grow: ComplexArray  # (chunk, k): P^(j+1)
+    shrink: ComplexArray  # (chunk, k): P^-(j+1)
+    hold_gain: ComplexArray  # (k,): (P - 1) / lambda
+    readout: FloatArray  # (4k, n_out * hold): real readout of [z_j, b_j] (float view)
+
+
 class BlockPropagator:
     """Advances the modal coordinates of one :class:`ModalBasis` over blocks of samples.
+
+    The forces are held for ``hold`` samples (zero-order hold at fs / hold), so the exact
+    discretisation is applied at two levels: from hold start to hold start with
+    P = exp(lambda hold dt) (vectorised cumulative form), and from a hold start j to each
+    sample r inside it with  z[jH + r] = p^r z_j + ((p^r - 1) / lambda) b_j,
+    p = exp(lambda dt), b_j = V^-1 B u_j. The readout of all samples of a block is then one
+    real matrix product [z_j, b_j] @ R (probes x sub-samples), which never forms the state
+    at every sample. Chunks are limited so that |Re lambda| dt L <= ``MAX_EXPONENT``.
 
     Parameters
     ----------
     basis : ModalBasis
     dt_s : float
         Sample interval, s.
-    max_samples : int
-        Longest block that will be asked for (samples).
+    hold : int
+        Samples per force value (>= 1).
+    max_holds : int
+        Largest number of force values per block.
     """
 
-    def __init__(self, basis: ModalBasis, dt_s: float, max_samples: int) -> None:
+    def __init__(self, basis: ModalBasis, dt_s: float, hold: int, max_holds: int) -> None:
         self.basis = basis
         self.dt_s = float(dt_s)
-        lam = basis.eigenvalues
-        sig = float(np.max(np.abs(lam.real), initial=0.0))
-        limit = int(MAX_EXPONENT / (sig * dt_s)) if sig > 0 else max_samples
-        self.chunk = max(1, min(int(max_samples), limit))
-        lam_dt = lam * dt_s
-        k = np.arange(1, self.chunk + 1)
-        expo = lam_dt[:, None] * k[None, :]
-        self._grow = np.exp(expo)  # p^k, k = 1..chunk
-        self._shrink = np.exp(-expo)  # p^-k, k = 1..chunk
-        small = np.abs(lam_dt) < 1e-12
-        gain = np.where(small, dt_s * (1 + lam_dt / 2), np.expm1(lam_dt) / np.where(small, 1, lam))
-        self._input = gain[:, None] * basis.input_gain
+        self.hold = int(hold)
+        sig = float(np.max(np.abs(basis.eigenvalues.real), initial=0.0))
+        limit = int(MAX_EXPONENT / (sig * dt_s * hold)) if sig > 0 else max_holds
+        self.chunk = max(1, min(int(max_holds), limit))
+        self._input = np.ascontiguousarray(basis.input_gain.T).view(np.float64)  # (n_in, 2k)
+        self._tables = self._make_tables(basis.eigenvalues, basis.output_gain)
 
-    def advance(self, z0: ComplexArray, u: FloatArray,
+    def _make_tables(self, lam: ComplexArray, out_gain: ComplexArray) -> _Tables:
+        dt, H = self.dt_s, self.hold
+        lam_dt = lam * dt
+        r = np.arange(H)
+        p_r = np.exp(np.outer(r, lam_dt))  # (H, k)
+        g_r = _zoh_gain(lam, r * dt)  # (H, k)
+        big = lam_dt * H
+        hold_gain = _zoh_gain(lam, H * dt)
+        j = np.arange(1, self.chunk + 1)
+        expo = np.outer(j, big)
+        n_out, k = out_gain.shape
+        # column (p, r) of the readout: sum_m Re(z_m C_pm p_m^r + b_m C_pm g_rm)
+        wz = out_gain[:, None, :] * p_r[None, :, :]  # (n_out, H, k)
+        wb = out_gain[:, None, :] * g_r[None, :, :]
+        readout = np.empty((4 * k, n_out * H))
+        for half, w in ((0, wz), (1, wb)):
+            flat = w.reshape(n_out * H, k).T  # (k, n_out * H)
+            rows = slice(2 * k * half, 2 * k * (half + 1))
+            block = readout[rows]
+            block[0::2] = flat.real
+            block[1::2] = -flat.imag
+        return _Tables(np.exp(expo), np.exp(-expo), hold_gain, readout)
+
+    def advance(self, z0: ComplexArray, u: FloatArray, n_samples: int | None = None,
                 decay_1_s: FloatArray | None = None) -> tuple[FloatArray, ComplexArray]:
-        """Advance ``len`` = u.shape[1] samples.
+        """Advance over J = u.shape[1] held force values.
 
         Parameters
         ----------
         z0 : complex (k,)
             Modal coordinates at the first sample.
-        u : float (n_in, L)
-            Forces (N) held over each sample interval.
+        u : float (n_in, J)
+            Forces (N), value j held over samples j*hold .. (j+1)*hold - 1.
+        n_samples : int, optional
+            Samples to produce, in ((J-1) hold, J hold]; default J * hold.
         decay_1_s : float (k,), optional
-            Extra per-mode decay rate (1/s) over the block (amplitude-dependent damping).
+            Extra decay rate per mode (1/s) over this call: the mode's eigenvalue is
+            lambda - decay (the amplitude-dependent damping, frozen over the block).
 
         Returns
         -------
-        y : float (n_out, L)
-            Readout at the L sample times (sample 0 reads z0), m.
+        y : float (n_out, n_samples)
+            Readout at the sample times (sample 0 reads z0), m.
         z_end : complex (k,)
             Modal coordinates one sample after the last one.
         """
-        L = u.shape[1]
+        J = u.shape[1]
+        H = self.hold
+        n = J * H if n_samples is None else int(n_samples)
+        tables = self._tables
+        lam = self.basis.eigenvalues
+        if decay_1_s is not None and np.any(decay_1_s > 0):
+            lam = lam - decay_1_s
+            tables = self._make_tables(lam, self.basis.output_gain)
+        k = lam.size
         n_out = self.basis.output_gain.shape[0]
-        y = np.empty((n_out, L))
-        z = np.asarray(z0, dtype=complex)
-        damped: npt.NDArray[np.intp] | None = None
-        if decay_1_s is not None:
-            sel = np.flatnonzero(decay_1_s * self.dt_s * L > 1e-12)
-            damped = sel if sel.size else None
+        b = (u.T @ self._input).view(np.complex128)  # (J, k): V^-1 B u_j
+        x = np.empty((J, 2 * k), dtype=np.complex128)  # rows [z_j, b_j]
+        x[:, k:] = b
+        z = np.asarray(z0, dtype=np.complex128)
         pos = 0
-        while pos < L:
-            n = min(self.chunk, L - pos)
-            c = self._input @ u[:, pos : pos + n]
-            c *= self._shrink[:, :n]
-            np.cumsum(c, axis=1, out=c)
-            c += z[:, None]
-            c *= self._grow[:, :n]  # c[:, j] = z[pos + j + 1]
-            if damped is not None and decay_1_s is not None:
-                # relative to the chunk start, whose state already carries earlier decay
-                steps = np.arange(1, n + 1) * self.dt_s
-                c[damped] *= np.exp(-np.outer(decay_1_s[damped], steps))
-            out = self.basis.output_gain @ c
-            y[:, pos] = np.real(self.basis.output_gain @ z)
-            if n > 1:
-                y[:, pos + 1 : pos + n] = out[:, : n - 1].real
-            z = c[:, -1].copy()
-            pos += n
-        return y, z
+        while pos < J:
+            m = min(self.chunk, J - pos)
+            c = b[pos : pos + m] * tables.hold_gain
+            c *= tables.shrink[:m]
+            np.cumsum(c, axis=0, out=c)
+            c += z
+            c *= tables.grow[:m]  # c[i] = z at hold pos + i + 1
+            x[pos, :k] = z
+            if m > 1:
+                x[pos + 1 : pos + m, :k] = c[:-1]
+            z = c[-1].copy()
+            pos += m
+        y = (x.view(np.float64) @ tables.readout).reshape(J, n_out, H)
+        y = y.transpose(1, 0, 2).reshape(n_out, J * H)[:, :n]
+        if n < J * H:  # the state one sample after the last: inside the last hold
+            r = n - (J - 1) * H
+            p_r = np.exp(lam * self.dt_s * r)
+            z = p_r * x[J - 1, :k] + _zoh_gain(lam, r * self.dt_s) * b[-1]
+        return np.ascontiguousarray(y), z
+
+
+def _zoh_gain(lam: ComplexArray, t_s: npt.ArrayLike) -> ComplexArray:
+    """(exp(lambda t) - 1) / lambda for every t (rows) and lambda (columns); -> t if lambda t -> 0."""
+    t = np.asarray(t_s, dtype=float)
+    lt = np.multiply.outer(t, lam)
+    small = np.abs(lt) < 1e-12
+    safe = np.where(lam == 0, 1.0, lam)
+    return np.where(small, t[..., None] * (1 + lt / 2), np.expm1(lt) / safe)
