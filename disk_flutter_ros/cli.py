@@ -175,6 +175,12 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_monitor(args: argparse.Namespace) -> int:
+    from .ros.node import run
+
+    return run(["disk-flutter-monitor", *args.ros_args])
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="disk-flutter",
@@ -196,12 +202,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rpm", type=float, required=True, metavar="X", help="speed (rpm)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser(
+        "monitor",
+        help="run the monitoring node (rclpy)",
+        description="The flutter monitoring node. Parameters: --ros-args -p name:=value or "
+        "--params-file FILE (see examples/monitor_params.yaml); namespace per saw with "
+        "--ros-args -r __ns:=/saw2.",
+    )
+    p.set_defaults(func=cmd_monitor, takes_ros_args=True)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "takes_ros_args", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.ros_args = extra
     try:
         return int(args.func(args))
     except DiskFlutterError as exc:

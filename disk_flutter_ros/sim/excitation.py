@@ -42,25 +42,24 @@ def excitation_points(model: DiskModel, count: int) -> list[tuple[float, float]]
 
 
 class HeldNoise:
-    """Gaussian white noise of RMS ``rms`` on ``channels`` channels, one value per hold.
+    """Gaussian white noise on several channels, one value per hold interval.
 
     Parameters
     ----------
     rng : numpy.random.Generator
         The stream (owned: nothing else should draw from it).
     channels : int
-    rms : float
-        Standard deviation of each value.
 
     Values are drawn in time order (all channels of one hold, then the next), so the
     sequence does not depend on how many are taken at a time.
     """
 
-    def __init__(self, rng: np.random.Generator, channels: int, rms: float) -> None:
+    def __init__(self, rng: np.random.Generator, channels: int) -> None:
         self._rng = rng
         self._channels = channels
-        self._rms = rms
 
-    def take(self, count: int) -> FloatArray:
-        """The next ``count`` held values, shape (channels, count)."""
-        return self._rng.standard_normal((count, self._channels)).T * self._rms
+    def take(self, count: int, rms: FloatArray) -> FloatArray:
+        """The next ``count`` values, shape (count, channels), channel c scaled by rms[c]."""
+        out = self._rng.standard_normal((count, self._channels))
+        out *= rms
+        return out

@@ -170,12 +170,13 @@ def modal_basis(A: FloatArray, input_shapes: FloatArray, output_shapes: FloatArr
 
 @dataclass(frozen=True)
 class _Tables:
-    """Per-eigenvalue constants of the held-force discretisation (see BlockPropagator)."""
+    """Constants of the held-force discretisation of one basis (see BlockPropagator)."""
 
     grow: ComplexArray  # (chunk, k): P^(j+1)
     shrink: ComplexArray  # (chunk, k): P^-(j+1)
-    hold_gain: ComplexArray  # (k,): (P - 1) / lambda
-    readout: FloatArray  # (4k, n_out * hold): real readout of [z_j, b_j] (float view)
+    hold_input: FloatArray  # (n_in, 2k): float view of ((P - 1) / lambda) V^-1 B, transposed
+    readout_z: FloatArray  # (2k, n_out * hold): z_j (float view) -> samples of hold j
+    readout_u: FloatArray  # (n_in, n_out * hold): u_j -> samples of hold j
 
 
 class BlockPropagator:
@@ -183,11 +184,14 @@ class BlockPropagator:
 
     The forces are held for ``hold`` samples (zero-order hold at fs / hold), so the exact
     discretisation is applied at two levels: from hold start to hold start with
-    P = exp(lambda hold dt) (vectorised cumulative form), and from a hold start j to each
-    sample r inside it with  z[jH + r] = p^r z_j + ((p^r - 1) / lambda) b_j,
-    p = exp(lambda dt), b_j = V^-1 B u_j. The readout of all samples of a block is then one
-    real matrix product [z_j, b_j] @ R (probes x sub-samples), which never forms the state
-    at every sample. Chunks are limited so that |Re lambda| dt L <= ``MAX_EXPONENT``.
+    P = exp(lambda hold dt) (vectorised cumulative form over the holds of a block), and
+    from a hold start j to each sample r inside it with
+
+        z[jH + r] = p^r z_j + ((p^r - 1) / lambda) V^-1 B u_j,   p = exp(lambda dt).
+
+    The readout of every sample of a block is then two real matrix products,
+    z_j -> Re(C p^r z_j) and u_j -> Re(C g_r V^-1 B) u_j, so the state is never formed at
+    every sample. Chunks are limited so that |Re lambda| dt L <= ``MAX_EXPONENT``.
 
     Parameters
     ----------
@@ -207,47 +211,50 @@ class BlockPropagator:
         sig = float(np.max(np.abs(basis.eigenvalues.real), initial=0.0))
         limit = int(MAX_EXPONENT / (sig * dt_s * hold)) if sig > 0 else max_holds
         self.chunk = max(1, min(int(max_holds), limit))
-        self._input = np.ascontiguousarray(basis.input_gain.T).view(np.float64)  # (n_in, 2k)
-        self._tables = self._make_tables(basis.eigenvalues, basis.output_gain)
+        self._tables = self._make_tables()
+        self._steps_s = np.arange(1, self.chunk + 1) * (hold * self.dt_s)
 
-    def _make_tables(self, lam: ComplexArray, out_gain: ComplexArray) -> _Tables:
+    def _make_tables(self) -> _Tables:
         dt, H = self.dt_s, self.hold
-        lam_dt = lam * dt
+        lam = self.basis.eigenvalues
+        C, G = self.basis.output_gain, self.basis.input_gain  # (n_out, k), (k, n_in)
+        n_out, k = C.shape
         r = np.arange(H)
-        p_r = np.exp(np.outer(r, lam_dt))  # (H, k)
+        p_r = np.exp(np.outer(r * dt, lam))  # (H, k)
         g_r = _zoh_gain(lam, r * dt)  # (H, k)
-        big = lam_dt * H
-        hold_gain = _zoh_gain(lam, H * dt)
-        j = np.arange(1, self.chunk + 1)
-        expo = np.outer(j, big)
-        n_out, k = out_gain.shape
-        # column (p, r) of the readout: sum_m Re(z_m C_pm p_m^r + b_m C_pm g_rm)
-        wz = out_gain[:, None, :] * p_r[None, :, :]  # (n_out, H, k)
-        wb = out_gain[:, None, :] * g_r[None, :, :]
-        readout = np.empty((4 * k, n_out * H))
-        for half, w in ((0, wz), (1, wb)):
-            flat = w.reshape(n_out * H, k).T  # (k, n_out * H)
-            rows = slice(2 * k * half, 2 * k * (half + 1))
-            block = readout[rows]
-            block[0::2] = flat.real
-            block[1::2] = -flat.imag
-        return _Tables(np.exp(expo), np.exp(-expo), hold_gain, readout)
+        expo = np.outer(np.arange(1, self.chunk + 1) * (H * dt), lam)
+        hold_input = _zoh_gain(lam, H * dt)[:, None] * G
+        # column (p, r): sample r of a hold at probe p
+        wz = (C[:, None, :] * p_r[None, :, :]).reshape(n_out * H, k).T  # (k, n_out H)
+        readout_z = np.empty((2 * k, n_out * H))
+        readout_z[0::2] = wz.real
+        readout_z[1::2] = -wz.imag
+        wu = np.einsum("pm,rm,mi->ipr", C, g_r, G).real.reshape(G.shape[1], n_out * H)
+        return _Tables(
+            grow=np.exp(expo),
+            shrink=np.exp(-expo),
+            hold_input=np.ascontiguousarray(hold_input.T).view(np.float64),
+            readout_z=readout_z,
+            readout_u=np.ascontiguousarray(wu),
+        )
 
-    def advance(self, z0: ComplexArray, u: FloatArray, n_samples: int | None = None,
+    def advance(self, z0: ComplexArray, forces: FloatArray, n_samples: int | None = None,
                 decay_1_s: FloatArray | None = None) -> tuple[FloatArray, ComplexArray]:
-        """Advance over J = u.shape[1] held force values.
+        """Advance over J = forces.shape[0] held force values.
 
         Parameters
         ----------
         z0 : complex (k,)
             Modal coordinates at the first sample.
-        u : float (n_in, J)
-            Forces (N), value j held over samples j*hold .. (j+1)*hold - 1.
+        forces : float (J, n_in)
+            Forces (N), row j held over samples j*hold .. (j+1)*hold - 1.
         n_samples : int, optional
             Samples to produce, in ((J-1) hold, J hold]; default J * hold.
         decay_1_s : float (k,), optional
-            Extra decay rate per mode (1/s) over this call: the mode's eigenvalue is
-            lambda - decay (the amplitude-dependent damping, frozen over the block).
+            Extra decay rate per mode (1/s) over this call (the amplitude-dependent
+            damping, frozen over the block): the hold-to-hold step of the mode uses
+            lambda - decay exactly; the readout inside a hold (< hold samples) and the
+            held-force gain keep lambda, a relative error below decay * hold * dt.
 
         Returns
         -------
@@ -256,40 +263,43 @@ class BlockPropagator:
         z_end : complex (k,)
             Modal coordinates one sample after the last one.
         """
-        J = u.shape[1]
+        J = forces.shape[0]
         H = self.hold
         n = J * H if n_samples is None else int(n_samples)
-        tables = self._tables
-        lam = self.basis.eigenvalues
-        if decay_1_s is not None and np.any(decay_1_s > 0):
-            lam = lam - decay_1_s
-            tables = self._make_tables(lam, self.basis.output_gain)
-        k = lam.size
+        t = self._tables
+        factor: FloatArray | None = None
+        if decay_1_s is not None:
+            factor = np.exp(np.outer(self._steps_s, -decay_1_s))  # (chunk, k)
+        k = self.basis.size
         n_out = self.basis.output_gain.shape[0]
-        b = (u.T @ self._input).view(np.complex128)  # (J, k): V^-1 B u_j
-        x = np.empty((J, 2 * k), dtype=np.complex128)  # rows [z_j, b_j]
-        x[:, k:] = b
-        z = np.asarray(z0, dtype=np.complex128)
+        c_all = (forces @ t.hold_input).view(np.complex128)  # (J, k): increments per hold
+        zs = np.empty((J + 1, k), dtype=np.complex128)  # z at every hold start, and the end
+        zs[0] = z0
         pos = 0
         while pos < J:
             m = min(self.chunk, J - pos)
-            c = b[pos : pos + m] * tables.hold_gain
-            c *= tables.shrink[:m]
+            c = c_all[pos : pos + m]
+            c *= t.shrink[:m]
+            if factor is not None:
+                c /= factor[:m]
             np.cumsum(c, axis=0, out=c)
-            c += z
-            c *= tables.grow[:m]  # c[i] = z at hold pos + i + 1
-            x[pos, :k] = z
-            if m > 1:
-                x[pos + 1 : pos + m, :k] = c[:-1]
-            z = c[-1].copy()
+            c += zs[pos]
+            c *= t.grow[:m]
+            if factor is not None:
+                c *= factor[:m]
+            zs[pos + 1 : pos + m + 1] = c
             pos += m
-        y = (x.view(np.float64) @ tables.readout).reshape(J, n_out, H)
-        y = y.transpose(1, 0, 2).reshape(n_out, J * H)[:, :n]
+        y = zs[:J].view(np.float64) @ t.readout_z
+        y += forces @ t.readout_u
+        y = y.reshape(J, n_out, H).transpose(1, 0, 2).reshape(n_out, J * H)[:, :n]
+        z_end = zs[J]
         if n < J * H:  # the state one sample after the last: inside the last hold
             r = n - (J - 1) * H
-            p_r = np.exp(lam * self.dt_s * r)
-            z = p_r * x[J - 1, :k] + _zoh_gain(lam, r * self.dt_s) * b[-1]
-        return np.ascontiguousarray(y), z
+            lam = self.basis.eigenvalues
+            z_end = np.exp(lam * (r * self.dt_s)) * zs[J - 1] + _zoh_gain(
+                lam, r * self.dt_s
+            ) * (self.basis.input_gain @ forces[-1])
+        return np.ascontiguousarray(y), z_end.copy()
 
 
 def _zoh_gain(lam: ComplexArray, t_s: npt.ArrayLike) -> ComplexArray:

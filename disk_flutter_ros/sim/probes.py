@@ -115,17 +115,32 @@ def check_probes(probes: Sequence[Probe], model: DiskModel) -> tuple[Probe, ...]
     return out
 
 
-def runout_m(probes: Sequence[Probe], rotor_angle_rad: FloatArray, amplitude_m: float,
-             phase_rad: float, outer_radius_m: float) -> FloatArray:
-    """1x runout seen by space-fixed probes, m, shape (n_probes, n_samples).
+class Runout:
+    """1x runout seen by space-fixed probes.
 
     The disk is not flat: a wobble w_d(r, psi) = A (r / b) cos(psi - phase) fixed in the
     disk frame (psi = theta - rotor angle) reads at a probe as
     A (r_p / b) cos(theta_p - rotor_angle - phase), a line at speed / 60 Hz.
+
+    Parameters
+    ----------
+    probes : sequence of Probe
+    amplitude_m : float
+        A, the wobble at the rim, m.
+    phase_rad : float
+    outer_radius_m : float
     """
-    radius = np.array([p.radius_m for p in probes])[:, None] / outer_radius_m
-    angle = np.array([p.angle_rad for p in probes])[:, None]
-    return amplitude_m * radius * np.cos(angle - rotor_angle_rad[None, :] - phase_rad)
+
+    def __init__(self, probes: Sequence[Probe], amplitude_m: float, phase_rad: float,
+                 outer_radius_m: float) -> None:
+        scale = amplitude_m * np.array([p.radius_m for p in probes]) / outer_radius_m
+        angle = np.array([p.angle_rad for p in probes]) - phase_rad
+        # cos(angle - rotor) = cos(angle) cos(rotor) + sin(angle) sin(rotor)
+        self._mix = np.stack([scale * np.cos(angle), scale * np.sin(angle)], axis=1)
+
+    def __call__(self, rotor_angle_rad: FloatArray) -> FloatArray:
+        """Runout (m), shape (n_probes, n_samples), at rotor angles (rad)."""
+        return self._mix @ np.stack([np.cos(rotor_angle_rad), np.sin(rotor_angle_rad)])
 
 
 class FaultInjector:

@@ -26,6 +26,7 @@ import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -115,7 +116,7 @@ class SpeedProfile:
         """Total length of the profile, s."""
         return float(sum(s.duration_s for s in self.segments))
 
-    @property
+    @cached_property
     def boundaries_s(self) -> FloatArray:
         """Start time of every segment and the end time, s (length len(segments) + 1)."""
         return np.concatenate([[0.0], np.cumsum([s.duration_s for s in self.segments])])

@@ -19,8 +19,8 @@ Physics per block of ``SimConfig.block_duration_s`` (see :mod:`.integrator`):
    plus 1x runout (using the rotor angle integrated from the smooth achieved speed),
    white noise, clipping to +-probe_range_m, and scripted faults (:mod:`.probes`).
 
-Determinism: everything random comes from ``numpy.random.SeedSequence(seed)`` children
-(turbulence, cutting force, probe noise), so a seed gives the same bytes every run.
+Determinism: everything random comes from two ``numpy.random.SeedSequence(seed)``
+children (the forces; the probe noise), so a seed gives the same bytes every run.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ from .integrator import (
     shape_matrix,
     state_matrix,
 )
-from .probes import FaultInjector, Probe, check_probes, default_probes, runout_m
+from .probes import FaultInjector, Probe, Runout, check_probes, default_probes
 from .profile import SpeedProfile, parse_profile
 
 FloatArray = npt.NDArray[np.float64]
@@ -58,6 +58,9 @@ FloatArray = npt.NDArray[np.float64]
 #: ``NUDGE_RPM`` (an exceptional point -- two coalescing eigenvalues -- makes V singular).
 CONDITION_LIMIT = 1e10
 NUDGE_RPM = (1e-6, -1e-6, 1e-4, -1e-4)
+#: Amplitude-dependent damping rates below this (1/s) are skipped: they are far below
+#: every mode's own damping (>= 0.01 1/s for any sensible disk) and cost time.
+NONLINEAR_MIN_RATE_1_S = 1e-3
 
 
 @dataclass
@@ -213,34 +216,55 @@ class Simulator:
         fs = cfg.sample_rate_hz
         dt = 1.0 / fs
         block = cfg.block_samples
+        hold = cfg.force_hold_samples
         total = max(1, round(profile.duration_s * fs))
+        t_end = total / fs
         n_p = len(self.probes)
         frame_len = cfg.samples_per_frame
         beta = 0.0 if math.isinf(cfg.saturation_amplitude_m) else cfg.nonlinear_damping_1_s_m2
+        lo, hi = -cfg.probe_range_m, cfg.probe_range_m
 
-        streams = np.random.SeedSequence(self.seed).spawn(3)
-        turbulence = HeldNoise(np.random.default_rng(streams[0]), cfg.excitation_points,
-                               cfg.force_hold_samples, cfg.excitation_force_rms_n)
-        cutting = HeldNoise(np.random.default_rng(streams[1]), 1, cfg.force_hold_samples,
-                            cfg.cut_force_rms_n)
-        noise_rng = np.random.default_rng(streams[2])
-        faults = FaultInjector(self.probes, cfg.probe_faults, cfg.probe_range_m)
+        forces_rng, noise_rng = (
+            np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(2)
+        )
+        forces = HeldNoise(forces_rng, cfg.excitation_points + 1)
+        rms_idle = np.full(cfg.excitation_points + 1, cfg.excitation_force_rms_n)
+        rms_idle[-1] = 0.0
+        rms_cut = rms_idle.copy()
+        rms_cut[-1] = cfg.cut_force_rms_n
+        faults = (
+            FaultInjector(self.probes, cfg.probe_faults, cfg.probe_range_m)
+            if cfg.probe_faults else None
+        )
+        runout = Runout(self.probes, cfg.runout_amplitude_m, cfg.runout_phase_rad,
+                        self.model.geometry.outer_radius_m) if cfg.runout_amplitude_m > 0 else None
         drive = Drive(float(profile.speed_rpm(0.0)), cfg.lock_in_amplitude_m,
                       cfg.lock_in_release_fraction, cfg.drive_catch_up_rpm_s)
 
-        b = self.model.geometry.outer_radius_m
+        starts = np.arange(0, total, block)
+        ends = np.minimum(starts + block, total)
+        command = profile.speed_rpm(np.concatenate([starts, [total]]) * dt).tolist()
+        mids = 0.5 * (starts + ends) * dt
+        tractions = profile.traction_pa(mids).tolist()
+        cutting = profile.cutting(mids).tolist()
+        tau_full = np.arange(block) * dt
+
         key: tuple[float, float] | None = None
         basis: ModalBasis | None = None
         prop: BlockPropagator | None = None
+        unstable = np.zeros(0, dtype=bool)
+        any_unstable = False
         z = np.zeros(0, dtype=complex)
         rotor = 0.0
         frame = np.empty((n_p, frame_len), dtype=np.float32)
         fill = 0
         frame_first = 0
         pending: deque[SpeedSample] = deque()
-        next_speed = 0
         speed_rate = cfg.speed_rate_hz
-        t_end = total / fs
+        next_speed = 0
+        last_speed = math.ceil(t_end * speed_rate) - 1  # index of the last sample < t_end
+        while last_speed >= 0 and last_speed / speed_rate >= t_end:
+            last_speed -= 1
 
         def frames(length: int) -> list[ProbeFrameData]:
             stamp = self._stamp(frame_first, fs)
@@ -250,43 +274,28 @@ class Simulator:
                 for i, p in enumerate(self.probes)
             ]
 
-        for g0 in range(0, total, block):
+        for ib, g0 in enumerate(starts.tolist()):
             n = min(block, total - g0)
             t0, t1 = g0 * dt, (g0 + n) * dt
+            amps = basis.amplitudes_m(z) if basis is not None else z.real
             # 1. drive
-            amp = 0.0
-            if basis is not None and basis.size:
-                unstable = basis.eigenvalues.real > 0
-                if unstable.any():
-                    amp = float(basis.amplitudes_m(z)[unstable].max())
-            cmd = profile.speed_rpm(np.array([t0, t1]))
-            step = drive.step(float(cmd[0]), float(cmd[1]), t1 - t0, amp)
+            amp = float(amps[unstable].max()) if any_unstable else 0.0
+            step = drive.step(command[ib], command[ib + 1], t1 - t0, amp)
             s0, s1 = step.start_rpm, step.end_rpm
             log.block_start_s.append(t0)
             log.block_speed_rpm.append(s0)
             if step.change is not None:
-                engaged = step.change == "engaged"
-                log.truth_events.append({
-                    "t_s": t0,
-                    "expected_state": "LOCKED_IN" if engaged else "FLUTTER",
-                    "speed_rpm": s0,
-                    "note": (
-                        f"lock-in engaged: flutter rim amplitude {amp:.3g} m above "
-                        f"{cfg.lock_in_amplitude_m:g} m, the drive cannot raise the speed"
-                        if engaged else
-                        f"lock-in released: flutter rim amplitude {amp:.3g} m; the drive "
-                        "catches up with the command"
-                    ),
-                })
-            while next_speed * fs < (g0 + n) * speed_rate and next_speed / speed_rate < t_end:
-                ts = next_speed / speed_rate
-                v = s0 + (s1 - s0) * (ts - t0) / (t1 - t0)
-                pending.append(SpeedSample(self._stamp(next_speed, speed_rate), float(v)))
-                next_speed += 1
+                log.truth_events.append(self._lock_event(step.change, t0, s0, amp))
+            j_hi = min(math.ceil((g0 + n) * speed_rate / fs) - 1, last_speed)
+            if j_hi >= next_speed:
+                rate = (s1 - s0) / (t1 - t0)
+                pending.extend(
+                    SpeedSample(self._stamp(j, speed_rate), s0 + rate * (j / speed_rate - t0))
+                    for j in range(next_speed, j_hi + 1)
+                )
+                next_speed = j_hi + 1
             # 2. the block's linear system
-            t_mid = 0.5 * (t0 + t1)
-            traction = float(profile.traction_pa(t_mid))
-            new_key = (self._block_speed(s0, s1), traction)
+            new_key = (self._block_speed(s0, s1), tractions[ib])
             if new_key != key:
                 new_basis = self.basis(*new_key)
                 z = (
@@ -294,28 +303,32 @@ class Simulator:
                     else new_basis.from_state(basis.to_state(z))
                 )
                 basis, key = new_basis, new_key
-                prop = BlockPropagator(basis, dt, block)
+                prop = BlockPropagator(basis, dt, hold, block // hold)
+                unstable = basis.eigenvalues.real > 0
+                any_unstable = bool(unstable.any())
                 log.dropped_modes = max(log.dropped_modes, basis.dropped)
+                amps = basis.amplitudes_m(z)
             assert basis is not None and prop is not None
             # 3. forces, 4. nonlinearity
-            u = np.empty((cfg.excitation_points + 1, n))
-            u[:-1] = turbulence.take(n)
-            u[-1] = cutting.take(n)[0] * (1.0 if profile.cutting(t_mid) else 0.0)
-            decay = beta * basis.amplitudes_m(z) ** 2 if beta > 0 else None
-            y, z = prop.advance(z, u, decay)
+            u = forces.take(-(-n // hold), rms_cut if cutting[ib] else rms_idle)
+            decay = None
+            if beta > 0:
+                decay = beta * amps * amps
+                if decay.max(initial=0.0) < NONLINEAR_MIN_RATE_1_S:
+                    decay = None
+            y, z = prop.advance(z, u, n, decay)
             # 5. probes
-            tau = np.arange(n) * dt
-            w0, w1 = rad_s_from_rpm(s0), rad_s_from_rpm(s1)
-            alpha = (w1 - w0) / (t1 - t0)
-            angle = rotor + w0 * tau + 0.5 * alpha * tau**2
-            rotor = (rotor + w0 * (t1 - t0) + 0.5 * alpha * (t1 - t0) ** 2) % (2 * np.pi)
-            if cfg.runout_amplitude_m > 0:
-                y += runout_m(self.probes, angle, cfg.runout_amplitude_m,
-                              cfg.runout_phase_rad, b)
+            tau = tau_full[:n] if n < block else tau_full
+            w0 = rad_s_from_rpm(s0)
+            alpha = (rad_s_from_rpm(s1) - w0) / (t1 - t0)
+            if runout is not None:
+                y += runout(rotor + tau * (w0 + 0.5 * alpha * tau))
+            rotor = (rotor + (t1 - t0) * (w0 + 0.5 * alpha * (t1 - t0))) % (2 * np.pi)
             if cfg.probe_noise_rms_m > 0:
                 y += noise_rng.standard_normal((n, n_p)).T * cfg.probe_noise_rms_m
-            np.clip(y, -cfg.probe_range_m, cfg.probe_range_m, out=y)
-            faults.apply(y, t0 + tau)
+            np.clip(y, lo, hi, out=y)
+            if faults is not None:
+                faults.apply(y, t0 + tau)
             # emit
             pos = 0
             while pos < n:
@@ -341,3 +354,20 @@ class Simulator:
                 yield pending.popleft()
             yield from frames(fill)
         yield from pending
+
+    def _lock_event(self, change: str, t_s: float, speed_rpm: float,
+                    amplitude_m: float) -> dict[str, Any]:
+        engaged = change == "engaged"
+        note = (
+            f"lock-in engaged: flutter rim amplitude {amplitude_m:.3g} m above "
+            f"{self.config.lock_in_amplitude_m:g} m; the drive cannot raise the speed"
+            if engaged else
+            f"lock-in released: flutter rim amplitude {amplitude_m:.3g} m; the drive "
+            "catches up with the command"
+        )
+        return {
+            "t_s": t_s,
+            "expected_state": "LOCKED_IN" if engaged else "FLUTTER",
+            "speed_rpm": speed_rpm,
+            "note": note,
+        }

@@ -1,0 +1,92 @@
+"""Helpers for tests over real DDS: process environments, process cleanup, a listener."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def ros_env(domain_id: int, log_dir: Path) -> dict[str, str]:
+    """Environment of a ROS child process: loopback discovery, own domain, own log dir."""
+    env = dict(os.environ)
+    env.update(
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        ROS_DOMAIN_ID=str(domain_id),
+        ROS_LOG_DIR=str(log_dir),
+        OPENBLAS_NUM_THREADS="1",
+        PYTHONUNBUFFERED="1",
+    )
+    return env
+
+
+@contextmanager
+def processes() -> Iterator[Callable[..., subprocess.Popen[str]]]:
+    """Start child processes; on exit SIGINT them, then SIGKILL stragglers (no leaks)."""
+    started: list[subprocess.Popen[str]] = []
+
+    def start(args: Sequence[str], env: dict[str, str], log: Path) -> subprocess.Popen[str]:
+        fh = log.open("w")
+        p = subprocess.Popen(
+            [sys.executable, *args], env=env, stdout=fh, stderr=subprocess.STDOUT, text=True,
+            cwd=REPO, start_new_session=True,
+        )
+        started.append(p)
+        return p
+
+    try:
+        yield start
+    finally:
+        for p in started:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        deadline = time.monotonic() + 10
+        for p in started:
+            try:
+                p.wait(timeout=max(deadline - time.monotonic(), 0.1))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+
+class Listener:
+    """An rclpy node in its own context, collecting messages per topic with receive times."""
+
+    def __init__(self, domain_id: int, name: str = "test_listener") -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, list[tuple[float, Any]]] = {}
+
+    def subscribe(self, msg_type: Any, topic: str, qos: Any) -> None:
+        box = self.received.setdefault(topic, [])
+        self.node.create_subscription(
+            msg_type, topic, lambda m: box.append((time.monotonic(), m)), qos
+        )
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+            if done():
+                return True
+        return done()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.context)
