@@ -36,8 +36,13 @@ def processes() -> Iterator[Callable[..., subprocess.Popen[str]]]:
     def start(args: Sequence[str], env: dict[str, str], log: Path) -> subprocess.Popen[str]:
         fh = log.open("w")
         p = subprocess.Popen(
-            [sys.executable, *args], env=env, stdout=fh, stderr=subprocess.STDOUT, text=True,
-            cwd=REPO, start_new_session=True,
+            [sys.executable, *args],
+            env=env,
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=REPO,
+            start_new_session=True,
         )
         started.append(p)
         return p

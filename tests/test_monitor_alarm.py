@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -63,8 +64,11 @@ def test_machine_confirm_count_delays_signal_states_but_not_faults():
     assert m.step(5, {State.SENSOR_FAULT: ON}) is State.SENSOR_FAULT
 
 
-def _quiet(pid, t, _n=noise(1e-6, seed=11)):
-    return _n(t.size)
+_QUIET_NOISE = noise(1e-6, seed=11)
+
+
+def _quiet(pid, t):
+    return _QUIET_NOISE(t.size)
 
 
 def _run(speed, duration_s, signal=_quiet, **cfg):
@@ -135,7 +139,7 @@ def test_no_chatter_around_the_margin_boundary(kind):
     changes = _count_changes(out)
     assert {a.state for a in out} <= {State.OK, State.APPROACHING}
     # At most one transition per dwell period.
-    assert all(b - a >= dwell * NS for a, b in zip(changes, changes[1:], strict=False)), changes
+    assert all(b - a >= dwell * NS for a, b in itertools.pairwise(changes)), changes
     if kind != "slow":
         # The same speed with neither dwell nor hysteresis does chatter.
         f, _ = _run(_wobble(kind), 4.0, min_dwell_s=0.0, hysteresis_rpm=0.0)

@@ -11,8 +11,11 @@ from disk_flutter_ros.vocabulary import Level, State
 SPEED = 1200.0  # far from the toy map's zone and critical speed
 
 
-def _healthy(pid, t, _n=noise(1e-6, seed=5)):
-    return _n(t.size) + 5e-6 * np.sin(2 * np.pi * SPEED / 60.0 * t)
+_NOISE = noise(1e-6, seed=5)
+
+
+def _healthy(pid, t):
+    return _NOISE(t.size) + 5e-6 * np.sin(2 * np.pi * SPEED / 60.0 * t)
 
 
 def _running(probes=("p0", "p1"), **cfg):
@@ -54,7 +57,7 @@ def test_expected_probe_that_never_reports_is_stale():
 
 
 def test_data_older_than_timeout_is_stale_then_recovers():
-    mon, f = _running()
+    _, f = _running()
     f.send_probes = False
     out = f.run(3.0)
     first_stale = next(i for i, a in enumerate(out) if a.state is State.STALE)
@@ -80,7 +83,7 @@ def _inject(feeder, duration_s, bad):
 
 
 def _check_fault_and_recovery(bad, word, duration_s=0.5):
-    mon, f = _running()
+    _, f = _running()
     out = _inject(f, duration_s, bad)
     assert out[-1].state is State.SENSOR_FAULT and out[-1].level is Level.ERROR
     named = [x for x in out[-1].faults if word in x]
@@ -117,7 +120,7 @@ def test_flat_line_is_a_fault():
 
 def test_impossible_speed_is_a_fault():
     for bad in (-10.0, 1e6, float("nan"), float("inf")):
-        mon, f = _running(probes=("p0",))
+        _, f = _running(probes=("p0",))
         f.speed = constant(bad)
         out = f.run(0.3)
         assert out[-1].state is State.SENSOR_FAULT

@@ -26,8 +26,10 @@ def map_file(default_map, tmp_path_factory):
 
 
 def levels(msgs):
-    return [m.status[0].level[0] if isinstance(m.status[0].level, bytes) else m.status[0].level
-            for _, m in msgs]
+    return [
+        m.status[0].level[0] if isinstance(m.status[0].level, bytes) else m.status[0].level
+        for _, m in msgs
+    ]
 
 
 def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path):
@@ -45,25 +47,37 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
     try:
         with processes() as start:
             node = start(
-                ["-m", "disk_flutter_ros.cli", "monitor", "--ros-args", "-r", f"__ns:={NS}",
-                 "-p", f"map_file:={map_file}", "-p", "saw_id:=saw7"],
-                env, tmp_path / "node.log",
+                [
+                    "-m",
+                    "disk_flutter_ros.cli",
+                    "monitor",
+                    "--ros-args",
+                    "-r",
+                    f"__ns:={NS}",
+                    "-p",
+                    f"map_file:={map_file}",
+                    "-p",
+                    "saw_id:=saw7",
+                ],
+                env,
+                tmp_path / "node.log",
             )
             status = listener.received[f"{NS}/flutter_status"]
             # The node publishes STALE (no data) at start-up: wait until it is up.
             assert listener.spin_until(lambda: len(status) > 0, 30.0), (
-                (tmp_path / "node.log").read_text()
-            )
+                tmp_path / "node.log"
+            ).read_text()
             assert status[0][1].state == "STALE" and status[0][1].level == 3
             pub = start(
                 [str(REPO / "tests" / "ros_scenario_publisher.py"), str(map_file), NS],
-                env, tmp_path / "pub.log",
+                env,
+                tmp_path / "pub.log",
             )
             states = lambda: [m.state for _, m in status]  # noqa: E731
             diag = listener.received["/diagnostics"]
-            assert listener.spin_until(
-                lambda: "FLUTTER" in states() and 2 in levels(diag), 30.0
-            ), states()
+            assert listener.spin_until(lambda: "FLUTTER" in states() and 2 in levels(diag), 30.0), (
+                states()
+            )
             t_error = time.monotonic()
             seen = states()
             first_warn = seen.index("APPROACHING")
@@ -105,5 +119,75 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
             assert t_stale - t_stop < 1.0 + 1.0  # timeout 1 s + one update + transport
             assert node.poll() is None, "the node must keep running"
         assert node.returncode == 0, (tmp_path / "node.log").read_text()
+    finally:
+        listener.close()
+
+
+def _get_params(listener, node_name, names):
+    from rcl_interfaces.srv import GetParameters
+
+    cli = listener.node.create_client(GetParameters, f"{node_name}/get_parameters")
+    return _call(listener, cli, GetParameters.Request(names=names)).values
+
+
+def _set_param(listener, node_name, name, value):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    cli = listener.node.create_client(SetParameters, f"{node_name}/set_parameters")
+    req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    return _call(listener, cli, req).results[0]
+
+
+def _call(listener, cli, req):
+    """A service call; retried, since a request right after discovery can be lost."""
+    assert listener.spin_until(lambda: cli.service_is_ready(), 30.0)
+    for _ in range(10):
+        fut = cli.call_async(req)
+        if listener.spin_until(fut.done, 2.0):
+            return fut.result()
+        cli.remove_pending_request(fut)
+    raise AssertionError(f"no reply from {cli.srv_name}")
+
+
+def test_params_file_and_run_time_parameter_validation(map_file, tmp_path):
+    """--params-file is read; a bad run-time value is rejected with a reason, the old value
+    stays; a good one is taken."""
+    params = tmp_path / "params.yaml"
+    text = (REPO / "examples" / "monitor_params.yaml").read_text()
+    text = text.replace('map_file: ""', f'map_file: "{map_file}"')
+    text = text.replace("approach_margin_rpm: 50.0", "approach_margin_rpm: 55.0")
+    params.write_text(text)
+    env = ros_env(DOMAIN + 1, tmp_path / "log")
+    listener = Listener(DOMAIN + 1)
+    try:
+        with processes() as start:
+            start(
+                [
+                    "-m",
+                    "disk_flutter_ros.cli",
+                    "monitor",
+                    "--ros-args",
+                    "--params-file",
+                    str(params),
+                    "-r",
+                    "__ns:=/saw3",
+                ],
+                env,
+                tmp_path / "node.log",
+            )
+            node = "/saw3/flutter_monitor"
+            (v,) = _get_params(listener, node, ["monitor.approach_margin_rpm"])
+            assert v.double_value == 55.0
+            bad = _set_param(listener, node, "monitor.window_s", -1.0)
+            assert not bad.successful and "window_s" in bad.reason
+            (v,) = _get_params(listener, node, ["monitor.window_s"])
+            assert v.double_value == 2.0
+            ro = _set_param(listener, node, "map_file", "/elsewhere.json")
+            assert not ro.successful
+            good = _set_param(listener, node, "monitor.approach_margin_rpm", 52.0)
+            assert good.successful
+            (v,) = _get_params(listener, node, ["monitor.approach_margin_rpm"])
+            assert v.double_value == 52.0
     finally:
         listener.close()

@@ -33,6 +33,7 @@ class Situation:
     recommendation: Recommendation
     flutter_amplitude_m: float
     min_dwell_s: float
+    map_max_rpm: float
 
 
 def _um(x_m: float) -> str:
@@ -64,17 +65,22 @@ def _list(items: tuple[str, ...]) -> str:
 
 
 def _approach_text(s: Situation) -> str:
+    if s.speed_rpm > s.map_max_rpm:
+        return (
+            f"BEYOND THE MAP: {_rpm(s.speed_rpm)} is above the flutter map's range "
+            f"({s.map_max_rpm:.0f} rpm), stability is unknown: {action(s.recommendation)}."
+        )
     if s.in_zone and s.zone is not None:
         return (
-            f"INSIDE flutter zone {zone_label(s.zone)} at {_rpm(s.speed_rpm)}, no growing "
-            f"flutter measured yet: {action(s.recommendation)}."
+            f"INSIDE {s.zone.kind} zone {zone_label(s.zone)} at {_rpm(s.speed_rpm)}, no "
+            f"growing flutter measured yet: {action(s.recommendation)}."
         )
     if s.heading:
         return f"APPROACHING: {s.heading}: {action(s.recommendation)}."
     if s.zone is not None and s.distance_to_zone_rpm <= s.distance_to_critical_rpm:
         side = "below" if s.speed_rpm < s.zone.start_rpm else "above"
         return (
-            f"APPROACHING flutter zone {zone_label(s.zone)}: {_rpm(s.speed_rpm)} is "
+            f"APPROACHING {s.zone.kind} zone {zone_label(s.zone)}: {_rpm(s.speed_rpm)} is "
             f"{s.distance_to_zone_rpm:.0f} rpm {side} it: {action(s.recommendation)}."
         )
     if s.critical is not None:

@@ -45,6 +45,10 @@ SPEED_HISTORY_LEN = 8192
 MAX_ID_LEN = 64
 #: Fewest samples for the flat-line test.
 FLAT_MIN_SAMPLES = 16
+#: The predicted lines are re-read from the map when the speed moved more than this (rpm):
+#: a line moves at most n/60 Hz per rpm (0.07 Hz for n = 8 over 0.5 rpm), far inside the
+#: matching tolerance.
+LINE_SPEED_STEP_RPM = 0.5
 
 _FRAME_KINDS = frozenset({"stamp", "samples", "empty", "nan", "saturated", "rate", "order"})
 _SPEED_KINDS = frozenset({"stamp", "value", "order"})
@@ -130,6 +134,7 @@ class Monitor:
         self._last_now = 0
         self._trend_cache: tuple[int, float] = (-1, math.nan)
         self._rec_cache: tuple[float, Recommendation] | None = None
+        self._lines_cache: tuple[float, tuple[PredictedLine, ...]] = (math.nan, ())
 
     # -- read-only views -----------------------------------------------------------------
     @property
@@ -390,9 +395,9 @@ class Monitor:
         return changed
 
     def _analyse(self, now: int) -> None:
-        cfg, fmap = self._cfg, self._map
+        cfg = self._cfg
         _, speed = self._latest_speed()
-        lines = tuple(fmap.predicted_lines(speed)) if math.isfinite(speed) else ()
+        lines = self._lines(speed)
         timeout_ns = cfg.probe_timeout_s * NS_PER_S
         found: list[Peak] = []
         spectra: dict[str, Spectrum] = {}
@@ -441,6 +446,16 @@ class Monitor:
         elif spectra:
             shown = next(iter(spectra.values()))
         self._analysis = _Analysis(peaks, vibration, dominant, component, lockin, shown, lines)
+
+    def _lines(self, speed: float) -> tuple[PredictedLine, ...]:
+        """The map's predicted lines at ``speed`` (rpm), re-read only when it moved."""
+        if not math.isfinite(speed):
+            return ()
+        at, lines = self._lines_cache
+        if not abs(speed - at) <= LINE_SPEED_STEP_RPM:
+            lines = tuple(self._map.predicted_lines(speed))
+            self._lines_cache = (speed, lines)
+        return lines
 
     def _zone_for_component(self, speed: float) -> Zone | None:
         if not math.isfinite(speed):
@@ -565,10 +580,12 @@ class Monitor:
             State.APPROACHING: Condition(
                 dist <= cfg.approach_margin_rpm
                 or crit_dist <= cfg.critical_margin_rpm
-                or bool(heading),
+                or bool(heading)
+                or speed > fmap.max_rpm,
                 dist <= cfg.approach_margin_rpm + hyst
                 or crit_dist <= cfg.critical_margin_rpm + hyst
-                or bool(heading),
+                or bool(heading)
+                or speed > fmap.max_rpm - hyst,
             ),
         }
         state = self._alarm.step(now, conditions)
@@ -591,6 +608,7 @@ class Monitor:
             recommendation=rec,
             flutter_amplitude_m=cfg.flutter_amplitude_m,
             min_dwell_s=cfg.min_dwell_s,
+            map_max_rpm=fmap.max_rpm,
         )
         dom = an.dominant
         nan = math.nan

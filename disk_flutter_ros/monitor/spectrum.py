@@ -8,11 +8,13 @@ scalloping removed); peak amplitudes and growth rates use it.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+import scipy.fft
 from numpy.lib.stride_tricks import sliding_window_view
 
 FloatArray = npt.NDArray[np.float64]
@@ -76,9 +78,12 @@ class RawPeak:
     index: int
 
 
-def _hann(n: int) -> FloatArray:
-    """Periodic (DFT-even) Hann window of length ``n``."""
-    return 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+@functools.lru_cache(maxsize=8)
+def _hann(n: int) -> tuple[FloatArray, float, float]:
+    """Periodic (DFT-even) Hann window of length ``n`` (read-only), its sum and its energy."""
+    w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+    w.flags.writeable = False
+    return w, float(w.sum()), float(np.dot(w, w))
 
 
 def segment_length(sample_rate_hz: float, segment_s: float) -> int:
@@ -144,19 +149,22 @@ def welch_spectrum(
     used = nperseg + (nseg - 1) * step
     data = samples[samples.size - used :]
     segs = sliding_window_view(data, nperseg)[::step]
-    w = _hann(nperseg)
+    w, w_sum, w_energy = _hann(nperseg)
+    detrended = segs - segs.mean(axis=1, keepdims=True)
+    detrended *= w
     # Only the bins of the band (plus the lobe) are needed, but a full rfft is cheapest.
-    X = np.fft.rfft((segs - segs.mean(axis=1, keepdims=True)) * w, axis=1)
-    P = np.mean(X.real**2 + X.imag**2, axis=0)
-    a, b = max(lo - LOBE_BINS, 0), min(hi + LOBE_BINS, P.size - 1)
+    X = scipy.fft.rfft(detrended, axis=1, overwrite_x=True, workers=1)
+    a, b = max(lo - LOBE_BINS, 0), min(hi + LOBE_BINS, X.shape[1] - 1)
+    Xb = X[:, : b + 1]
+    P = np.mean(Xb.real**2 + Xb.imag**2, axis=0)
     Pb = P[a : b + 1]
     csum = np.concatenate(([0.0], np.cumsum(Pb)))
     k = np.arange(lo, hi + 1) - a
     left = np.maximum(k - LOBE_BINS, 0)
     right = np.minimum(k + LOBE_BINS + 1, Pb.size)
     lobe = csum[right] - csum[left]
-    amp = 2.0 * np.sqrt(P[lo : hi + 1]) / w.sum()
-    line = 2.0 * np.sqrt(lobe / (nperseg * np.sum(w * w)))
+    amp = 2.0 * np.sqrt(P[lo : hi + 1]) / w_sum
+    line = 2.0 * np.sqrt(lobe / (nperseg * w_energy))
     freq = np.arange(lo, hi + 1, dtype=np.float64) * (fs / nperseg)
     for arr in (amp, line, freq):
         arr.flags.writeable = False

@@ -133,8 +133,14 @@ def speed_msg(stamp: int, saw_id: str, speed_rpm: float) -> SpindleSpeed:
     return m
 
 
-def probe_msg(stamp: int, probe_id: str, rate_hz: float, radius_m: float, angle_rad: float,
-              samples_m: np.ndarray) -> ProbeFrame:
+def probe_msg(
+    stamp: int,
+    probe_id: str,
+    rate_hz: float,
+    radius_m: float,
+    angle_rad: float,
+    samples_m: np.ndarray,
+) -> ProbeFrame:
     m = ProbeFrame()
     m.header.stamp = to_time(stamp)
     m.probe_id = probe_id
