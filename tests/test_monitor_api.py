@@ -91,9 +91,9 @@ def test_output_is_frozen_and_json_serialisable():
 
 
 def test_update_is_cheap_when_nothing_new():
-    mon, f, out = _running_assessments()
-    before = out[-1]
-    again = [mon.update(f.t_ns + k * NS // 10) for k in range(1, 6)]
+    mon, f, _ = _running_assessments()
+    before = mon.update(f.t_ns + NS // 4)  # takes in the samples still pending
+    again = [mon.update(f.t_ns + k * NS // 4) for k in range(2, 6)]
     # No new samples: the spectrum is not recomputed (same object), the result is stable.
     assert all(a.spectrum is before.spectrum for a in again)
     assert all(a.peaks == before.peaks for a in again)

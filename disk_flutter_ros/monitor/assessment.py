@@ -129,7 +129,8 @@ class Assessment:
     speed_rpm : float
         Newest valid speed (rpm), NaN if none.
     speed_trend_rpm_s : float
-        Speed trend (rpm/s) from the recent speed samples, NaN if unknown.
+        Spindle acceleration (rpm/s): regression slope of the recent speed samples, NaN if
+        unknown.
     zone_label : str
         Zone the speed is in, else the nearest one, e.g. ``"BW(6,0)+RW(4,0) 2417-2474 rpm"``
         (``""`` without zones or speed).

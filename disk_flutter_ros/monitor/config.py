@@ -62,10 +62,11 @@ class MonitorConfig:
     critical_margin_rpm : float, default 20.0
         APPROACHING when this close (rpm) to a critical speed; RESONANCE needs it too.
     approach_horizon_s : float, default 5.0
-        APPROACHING when the current speed trend reaches a zone or critical speed within
-        this time (s).
+        APPROACHING when the current acceleration brings the speed into a zone or onto a
+        critical speed within this time (s); 0 disables it.
     speed_trend_window_s : float, default 2.0
-        The speed trend (rpm/s) is the regression slope of the speed samples of this span (s).
+        The acceleration (rpm/s) is the regression slope of the speed samples (by their
+        stamps) over this span (s).
     hysteresis_rpm : float, default 20.0
         Margins are left only when the distance exceeds margin + hysteresis (rpm).
     amplitude_hysteresis_ratio : float, default 0.2

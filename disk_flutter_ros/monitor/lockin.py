@@ -6,7 +6,8 @@ persists (lock-in) the frequency stays put instead. Detected over ``lockin_windo
 data time: the speed varied by at least ``lockin_min_speed_change_rpm`` while every
 dominant (non-runout) peak of the window stayed within ``lockin_max_spread_hz`` and on a
 flutter zone's frequency (match tolerance). Once locked, it holds while the dominant
-stays within the match tolerance of the locked frequency.
+stays within the match tolerance of the locked frequency. The window must hold at least
+three spectra spanning at least half of it.
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ class LockInDetector:
         cap = math.ceil(config.lockin_window_s * config.spectrum_rate_hz) + 8
         self._dominant = TimeSeries(max(cap, 16))
         self._window_ns = round(config.lockin_window_s * 1e9)
-        self._min_points = max(3, int(0.5 * config.lockin_window_s * config.spectrum_rate_hz))
+        self._min_points = 3
         self._locked: tuple[float, Zone] | None = None
 
     def clear(self) -> None:

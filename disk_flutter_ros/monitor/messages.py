@@ -76,7 +76,14 @@ def _approach_text(s: Situation) -> str:
             f"growing flutter measured yet: {action(s.recommendation)}."
         )
     if s.heading:
-        return f"APPROACHING: {s.heading}: {action(s.recommendation)}."
+        rec = s.recommendation
+        todo = action(rec)
+        if rec.direction == 0 and math.isfinite(rec.window_end_rpm):
+            todo = (
+                f"keep the speed inside the stable window {rec.window_start_rpm:.0f}-"
+                f"{rec.window_end_rpm:.0f} rpm"
+            )
+        return f"APPROACHING: {s.heading}: {todo}."
     if s.zone is not None and s.distance_to_zone_rpm <= s.distance_to_critical_rpm:
         side = "below" if s.speed_rpm < s.zone.start_rpm else "above"
         return (

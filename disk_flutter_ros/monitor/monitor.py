@@ -25,9 +25,10 @@ from ..solver.critical import CriticalSpeed
 from ..solver.flutter_map import FlutterMap, PredictedLine
 from ..solver.zones import Zone
 from ..vocabulary import STATE_LEVEL, State
-from .alarm import AlarmStateMachine, Condition
+from .alarm import AlarmStateMachine
 from .assessment import RUNOUT, Assessment, Peak, Recommendation
 from .buffers import NS_PER_S, ProbeStream, TimeSeries
+from .conditions import Observed, alarm_conditions, heading_into
 from .config import MonitorConfig
 from .faults import FaultLog
 from .growth import GrowthHistory
@@ -35,7 +36,8 @@ from .lockin import NOT_LOCKED, LockIn, LockInDetector
 from .matching import match_peak, merge_peaks
 from .messages import Situation, compose
 from .recommend import recommend, stable_windows, zone_label
-from .spectrum import Spectrum, band_bins, find_peaks, segment_length, welch_spectrum
+from .spectrum import Spectrum, find_peaks, segment_length, welch_spectrum
+from .validate import as_float, as_stamp, rate_problem, sample_problems, speed_problem
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -52,26 +54,6 @@ LINE_SPEED_STEP_RPM = 0.5
 
 _FRAME_KINDS = frozenset({"stamp", "samples", "empty", "nan", "saturated", "rate", "order"})
 _SPEED_KINDS = frozenset({"stamp", "value", "order"})
-
-
-def _as_stamp(v: object) -> int | None:
-    """A non-negative integer stamp (ns) from ``v``, or None if it is not one."""
-    if isinstance(v, bool):
-        return None
-    finite_float = isinstance(v, float | np.floating) and math.isfinite(float(v))
-    if not (isinstance(v, int | np.integer) or finite_float):
-        return None
-    iv = int(v)  # type: ignore[call-overload]
-    return iv if 0 <= iv < 2**62 else None
-
-
-def _as_float(v: object) -> float | None:
-    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
-        return None
-    try:
-        return float(v)
-    except (OverflowError, ValueError):
-        return None
 
 
 @dataclass
@@ -132,7 +114,7 @@ class Monitor:
         self._period_ns = round(NS_PER_S / cfg.spectrum_rate_hz)
         self._last_spectrum_now: int | None = None
         self._last_now = 0
-        self._trend_cache: tuple[int, float] = (-1, math.nan)
+        self._accel_cache: tuple[int, float] = (-1, math.nan)
         self._rec_cache: tuple[float, Recommendation] | None = None
         self._lines_cache: tuple[float, tuple[PredictedLine, ...]] = (math.nan, ())
 
@@ -194,18 +176,15 @@ class Monitor:
 
     def _on_speed(self, stamp_ns: object, speed_rpm: object) -> None:
         src = "speed"
-        t = _as_stamp(stamp_ns)
+        t = as_stamp(stamp_ns)
         if t is None:
             self._faults.set((src, "stamp"), f"speed: invalid stamp {stamp_ns!r:.40}")
             return
-        v = _as_float(speed_rpm)
-        if v is None or not math.isfinite(v) or v < 0 or v > self._cfg.max_speed_rpm:
-            self._faults.set(
-                (src, "value"),
-                f"speed: impossible value {speed_rpm!r:.40} rpm (valid: 0 to "
-                f"{self._cfg.max_speed_rpm:g} rpm)",
-            )
+        problem = speed_problem(speed_rpm, self._cfg)
+        if problem is not None:
+            self._faults.set((src, "value"), f"speed: {problem}")
             return
+        v = float(speed_rpm)  # type: ignore[arg-type]
         last = self._speed.last()
         if last is not None and t <= last[0]:
             what = "duplicate" if t == last[0] else "out-of-order"
@@ -240,20 +219,6 @@ class Monitor:
             self._probes[pid] = probe
         return probe
 
-    def _rate_problem(self, rate: object) -> str | None:
-        fs = _as_float(rate)
-        cfg = self._cfg
-        if fs is None or not math.isfinite(fs) or fs <= 0 or fs > cfg.max_sample_rate_hz:
-            return (
-                f"impossible sample rate {rate!r:.40} Hz (valid: > 0 to {cfg.max_sample_rate_hz:g})"
-            )
-        lo, hi = band_bins(fs, segment_length(fs, cfg.segment_s), cfg.min_freq_hz, cfg.max_freq_hz)
-        if hi - lo < 4:
-            return (
-                f"sample rate {fs:g} Hz too low for the analysis band from {cfg.min_freq_hz:g} Hz"
-            )
-        return None
-
     def _on_probe_frame(
         self,
         probe_id: object,
@@ -268,33 +233,14 @@ class Monitor:
             return
         src, cfg, stream = probe.source, self._cfg, probe.stream
         issues: dict[str, str] = {}
-        t = _as_stamp(stamp_ns)
+        t = as_stamp(stamp_ns)
         if t is None:
             issues["stamp"] = f"invalid stamp {stamp_ns!r:.40}"
-        rate_problem = self._rate_problem(sample_rate_hz)
-        if rate_problem is not None:
-            issues["rate"] = rate_problem
-        x: FloatArray | None = None
-        try:
-            x = np.asarray(samples_m, dtype=np.float64)
-        except (TypeError, ValueError, OverflowError):
-            issues["samples"] = "samples are not numbers"
-        if x is not None:
-            if x.ndim != 1:
-                issues["samples"] = f"samples must be a 1-D array, got shape {x.shape}"
-            elif x.size == 0:
-                issues["empty"] = "empty frame"
-            else:
-                finite = np.isfinite(x)
-                if not finite.all():
-                    bad = int(x.size - np.count_nonzero(finite))
-                    issues["nan"] = f"{bad} of {x.size} samples are NaN/inf"
-                else:
-                    peak = float(np.max(np.abs(x)))
-                    if peak >= cfg.saturation_m:
-                        issues["saturated"] = (
-                            f"saturated: |x| reached {peak:.3g} m (range {cfg.saturation_m:g} m)"
-                        )
+        bad_rate = rate_problem(sample_rate_hz, cfg)
+        if bad_rate is not None:
+            issues["rate"] = bad_rate
+        x, content = sample_problems(samples_m, cfg)
+        issues.update(content)
         order_bad = False
         if t is not None and stream.last_stamp_ns is not None and t <= stream.last_stamp_ns:
             what = "duplicate" if t == stream.last_stamp_ns else "out-of-order"
@@ -317,7 +263,7 @@ class Monitor:
         fs = float(sample_rate_hz)  # type: ignore[arg-type]
         for event in stream.push(t, fs, x):
             self._faults.pulse((src, event.kind), f"{src}: {event.detail}")
-        r, a = _as_float(radius_m), _as_float(angle_rad)
+        r, a = as_float(radius_m), as_float(angle_rad)
         if r is not None and (math.isnan(r) or (math.isfinite(r) and r >= 0)):
             probe.radius_m = r
             self._faults.clear((src, "position"))
@@ -331,22 +277,22 @@ class Monitor:
         last = self._speed.last()
         return (None, math.nan) if last is None else last
 
-    def _speed_trend(self) -> float:
-        """Regression slope (rpm/s) of the speed over the trend window; NaN if unknown."""
+    def _acceleration(self) -> float:
+        """Regression slope (rpm/s) of the speed over the acceleration window; NaN if unknown."""
         last = self._speed.last()
         if last is None:
             return math.nan
-        if self._trend_cache[0] == last[0]:
-            return self._trend_cache[1]
+        if self._accel_cache[0] == last[0]:
+            return self._accel_cache[1]
         w_ns = round(self._cfg.speed_trend_window_s * NS_PER_S)
         t, v = self._speed.since(last[0] - w_ns)
-        trend = math.nan
+        accel = math.nan
         if t.size >= 3 and (t[-1] - t[0]) >= 0.25 * w_ns:
             ts = (t - t[-1]) / NS_PER_S
             tc = ts - ts.mean()
-            trend = float(np.dot(tc, v - v.mean()) / np.dot(tc, tc))
-        self._trend_cache = (last[0], trend)
-        return trend
+            accel = float(np.dot(tc, v - v.mean()) / np.dot(tc, tc))
+        self._accel_cache = (last[0], accel)
+        return accel
 
     def _refresh_spectra(self, now: int) -> bool:
         """Recompute the spectra of probes with new samples; True if any changed."""
@@ -521,7 +467,7 @@ class Monitor:
 
     # -- update --------------------------------------------------------------------------
     def _update(self, now_ns: object) -> Assessment:
-        now = _as_stamp(now_ns)
+        now = as_stamp(now_ns)
         if now is None:
             self._faults.set(("monitor", "clock"), f"monitor: invalid now_ns {now_ns!r:.40}")
             now = self._last_now
@@ -541,7 +487,7 @@ class Monitor:
         an = self._analysis
 
         _, speed = self._latest_speed()
-        trend = self._speed_trend()
+        accel = self._acceleration()
         zone: Zone | None = None
         in_zone = False
         dist = crit_dist = math.inf
@@ -553,41 +499,21 @@ class Monitor:
             zone = inside if inside is not None else near
             in_zone = inside is not None
             crit, crit_dist = fmap.nearest_critical(speed)
-            heading = self._heading(speed, trend, dist, crit_dist)
+            heading = heading_into(speed, accel, fmap, cfg.approach_horizon_s)
 
-        amp = an.vibration.amplitude_m if an.vibration is not None else 0.0
-        comp = an.zone_component
-        growing = (
-            comp is not None
-            and math.isfinite(comp.growth_rate_1_s)
-            and comp.growth_rate_1_s >= cfg.growth_threshold_1_s
+        observed = Observed(
+            speed_rpm=speed,
+            in_zone=in_zone,
+            distance_to_zone_rpm=dist,
+            distance_to_critical_rpm=crit_dist,
+            heading=heading,
+            vibration_m=an.vibration.amplitude_m if an.vibration is not None else 0.0,
+            zone_component=an.zone_component,
+            lockin=an.lockin,
+            faults=bool(faults),
+            stale=bool(stale),
         )
-        keep = 1.0 - cfg.amplitude_hysteresis_ratio
-        hyst = cfg.hysteresis_rpm
-        conditions = {
-            State.SENSOR_FAULT: Condition(bool(faults), bool(faults)),
-            State.STALE: Condition(bool(stale), bool(stale)),
-            State.LOCKED_IN: Condition(an.lockin.entry, an.lockin.hold),
-            State.FLUTTER: Condition(
-                (in_zone and growing) or amp >= cfg.flutter_amplitude_m,
-                (dist <= hyst and comp is not None) or amp >= cfg.flutter_amplitude_m * keep,
-            ),
-            State.RESONANCE: Condition(
-                crit_dist <= cfg.critical_margin_rpm and amp >= cfg.resonance_amplitude_m,
-                crit_dist <= cfg.critical_margin_rpm + hyst
-                and amp >= cfg.resonance_amplitude_m * keep,
-            ),
-            State.APPROACHING: Condition(
-                dist <= cfg.approach_margin_rpm
-                or crit_dist <= cfg.critical_margin_rpm
-                or bool(heading)
-                or speed > fmap.max_rpm,
-                dist <= cfg.approach_margin_rpm + hyst
-                or crit_dist <= cfg.critical_margin_rpm + hyst
-                or bool(heading)
-                or speed > fmap.max_rpm - hyst,
-            ),
-        }
+        conditions = alarm_conditions(observed, fmap, cfg)
         state = self._alarm.step(now, conditions)
         rec = self._recommendation(speed)
         locked = self._alarm.raised(State.LOCKED_IN)
@@ -601,7 +527,7 @@ class Monitor:
             distance_to_critical_rpm=crit_dist,
             heading=heading,
             vibration=an.vibration,
-            zone_component=comp,
+            zone_component=an.zone_component,
             lockin=an.lockin,
             faults=faults,
             stale=stale,
@@ -617,7 +543,7 @@ class Monitor:
             state=state,
             level=STATE_LEVEL[state],
             speed_rpm=speed,
-            speed_trend_rpm_s=trend,
+            speed_trend_rpm_s=accel,
             zone_label=zone_label(zone) if zone is not None else "",
             zone_start_rpm=zone.start_rpm if zone is not None else nan,
             zone_end_rpm=zone.end_rpm if zone is not None else nan,
@@ -639,30 +565,6 @@ class Monitor:
             spectrum=an.spectrum,
         )
 
-    def _heading(self, speed: float, trend: float, dist: float, crit_dist: float) -> str:
-        """Plain description if the speed trend reaches a zone / critical speed within
-        the horizon (and it is not already within the approach margin), else ``""``."""
-        cfg = self._cfg
-        if not math.isfinite(trend) or trend == 0.0 or cfg.approach_horizon_s == 0.0:
-            return ""
-        ahead = speed + trend * cfg.approach_horizon_s
-        lo, hi = min(speed, ahead), max(speed, ahead)
-        best: tuple[float, str] | None = None
-        for z in self._map.zones:
-            if z.start_rpm <= hi and z.end_rpm >= lo and not z.contains(speed):
-                edge = z.start_rpm if trend > 0 else z.end_rpm
-                eta = (edge - speed) / trend
-                if best is None or eta < best[0]:
-                    best = (eta, f"heading into {z.kind} zone {zone_label(z)}")
-        for c in self._map.critical_speeds:
-            if lo <= c.rpm <= hi:
-                eta = (c.rpm - speed) / trend
-                if best is None or eta < best[0]:
-                    best = (eta, f"heading for critical speed {c.rpm:.0f} rpm")
-        if best is None:
-            return ""
-        return f"{best[1]} at {trend:+.0f} rpm/s, in about {max(best[0], 0.0):.1f} s"
-
     def _recommendation(self, speed: float) -> Recommendation:
         cached = self._rec_cache
         if cached is not None and (
@@ -675,7 +577,7 @@ class Monitor:
 
     def _fallback(self, now_ns: object) -> Assessment:
         """Minimal SENSOR_FAULT assessment when the update itself failed."""
-        now = _as_stamp(now_ns)
+        now = as_stamp(now_ns)
         nan = math.nan
         faults = self._faults.messages()
         rec = Recommendation(nan, nan, nan, nan, 0, False, "monitor error: no recommendation")

@@ -62,8 +62,12 @@ class ProbeFault:
     duration_s: float
 
     def validate(self, path: str) -> None:
-        _require(f"{path}.probe_id", self.probe_id,
-                 isinstance(self.probe_id, str) and bool(self.probe_id), "must be a non-empty str")
+        _require(
+            f"{path}.probe_id",
+            self.probe_id,
+            isinstance(self.probe_id, str) and bool(self.probe_id),
+            "must be a non-empty str",
+        )
         _require(f"{path}.kind", self.kind, self.kind in FAULT_KINDS, f"must be in {FAULT_KINDS}")
         s = _real(f"{path}.start_s", self.start_s)
         _require(f"{path}.start_s", s, s >= 0, "must be >= 0")
@@ -159,8 +163,12 @@ class SimConfig:
         _require(p + "speed_rate_hz", v, 0 < v <= 10_000, "must be in (0, 10000] Hz")
         _int(p + "start_ns", self.start_ns, 0, 2**63 - 1)
         v = _real(p + "block_duration_s", self.block_duration_s)
-        _require(p + "block_duration_s", v, 1.0 / fs <= v <= 1.0,
-                 f"must be in [1 / sample_rate_hz, 1] s = [{1.0 / fs:g}, 1]")
+        _require(
+            p + "block_duration_s",
+            v,
+            1.0 / fs <= v <= 1.0,
+            f"must be in [1 / sample_rate_hz, 1] s = [{1.0 / fs:g}, 1]",
+        )
         v = _real(p + "speed_resolution_rpm", self.speed_resolution_rpm)
         _require(p + "speed_resolution_rpm", v, 0 <= v <= 100, "must be in [0, 100] rpm")
         v = _real(p + "mode_cutoff_hz", self.mode_cutoff_hz, allow_inf=True)
@@ -170,8 +178,12 @@ class SimConfig:
         _require(p + "excitation_force_rms_n", v, v >= 0, "must be >= 0")
         _int(p + "excitation_points", self.excitation_points, 1, 64)
         v = _real(p + "excitation_bandwidth_hz", self.excitation_bandwidth_hz)
-        _require(p + "excitation_bandwidth_hz", v, 0 < v <= fs / 2,
-                 f"must be in (0, sample_rate_hz / 2 = {fs / 2:g}] Hz")
+        _require(
+            p + "excitation_bandwidth_hz",
+            v,
+            0 < v <= fs / 2,
+            f"must be in (0, sample_rate_hz / 2 = {fs / 2:g}] Hz",
+        )
         v = _real(p + "cut_force_rms_n", self.cut_force_rms_n)
         _require(p + "cut_force_rms_n", v, v >= 0, "must be >= 0")
         v = _real(p + "cut_radius_fraction", self.cut_radius_fraction)
@@ -194,7 +206,9 @@ class SimConfig:
         v = _real(p + "probe_range_m", self.probe_range_m)
         _require(p + "probe_range_m", v, v > 0, "must be > 0")
         if not isinstance(self.probe_faults, tuple):
-            raise ConfigError(p + "probe_faults", self.probe_faults, "must be a tuple of ProbeFault")
+            raise ConfigError(
+                p + "probe_faults", self.probe_faults, "must be a tuple of ProbeFault"
+            )
         for i, fault in enumerate(self.probe_faults):
             if not isinstance(fault, ProbeFault):
                 raise ConfigError(f"{p}probe_faults[{i}]", fault, "must be a ProbeFault")
@@ -240,10 +254,14 @@ class SimConfig:
             faults = []
             for i, item in enumerate(raw):
                 if not isinstance(item, Mapping) or set(item) != {
-                    "probe_id", "kind", "start_s", "duration_s"
+                    "probe_id",
+                    "kind",
+                    "start_s",
+                    "duration_s",
                 }:
                     raise ConfigError(
-                        f"sim.probe_faults[{i}]", item,
+                        f"sim.probe_faults[{i}]",
+                        item,
                         "must be a table with probe_id, kind, start_s, duration_s",
                     )
                 faults.append(ProbeFault(**item))

@@ -9,7 +9,8 @@ stops rising with the command and stays where it is (in the zone) -- the flutter
 persists at its limit cycle. The drive can always slow down: when the command falls
 below the held speed the speed follows it down (out of the zone, and the flutter
 decays). It is released when the amplitude falls below ``release_fraction`` times the
-threshold (hysteresis), and then catches up with the command.
+threshold (hysteresis), and then catches up with the command. Only unstable modes
+count, so the drive is also released as soon as the speed leaves the zone.
 
 Per block the achieved speed changes by at most max(catch-up rate * dt, the command's own
 change over the block), so it never jumps and follows a ramp exactly when tracking.
@@ -45,16 +46,22 @@ class Drive:
         Rate at which a released drive returns to the command, rpm/s.
     """
 
-    def __init__(self, start_rpm: float, lock_in_amplitude_m: float | None,
-                 release_fraction: float, catch_up_rpm_s: float) -> None:
+    def __init__(
+        self,
+        start_rpm: float,
+        lock_in_amplitude_m: float | None,
+        release_fraction: float,
+        catch_up_rpm_s: float,
+    ) -> None:
         self.speed_rpm = float(start_rpm)
         self.locked = False
         self._threshold = lock_in_amplitude_m
         self._release = release_fraction
         self._catch_up = catch_up_rpm_s
 
-    def step(self, cmd_start_rpm: float, cmd_end_rpm: float, dt_s: float,
-             flutter_amplitude_m: float) -> DriveStep:
+    def step(
+        self, cmd_start_rpm: float, cmd_end_rpm: float, dt_s: float, flutter_amplitude_m: float
+    ) -> DriveStep:
         """Advance one block of ``dt_s`` seconds.
 
         Parameters

@@ -123,8 +123,13 @@ class ModalBasis:
         return self.rim_gain * np.abs(z)
 
 
-def modal_basis(A: FloatArray, input_shapes: FloatArray, output_shapes: FloatArray,
-                rim_shapes: FloatArray, max_freq_hz: float) -> ModalBasis:
+def modal_basis(
+    A: FloatArray,
+    input_shapes: FloatArray,
+    output_shapes: FloatArray,
+    rim_shapes: FloatArray,
+    max_freq_hz: float,
+) -> ModalBasis:
     """Eigen-decompose A and keep the modes up to ``max_freq_hz`` (and every unstable one).
 
     Parameters
@@ -238,8 +243,13 @@ class BlockPropagator:
             readout_u=np.ascontiguousarray(wu),
         )
 
-    def advance(self, z0: ComplexArray, forces: FloatArray, n_samples: int | None = None,
-                decay_1_s: FloatArray | None = None) -> tuple[FloatArray, ComplexArray]:
+    def advance(
+        self,
+        z0: ComplexArray,
+        forces: FloatArray,
+        n_samples: int | None = None,
+        decay_1_s: FloatArray | None = None,
+    ) -> tuple[FloatArray, ComplexArray]:
         """Advance over J = forces.shape[0] held force values.
 
         Parameters
@@ -267,9 +277,13 @@ class BlockPropagator:
         H = self.hold
         n = J * H if n_samples is None else int(n_samples)
         t = self._tables
+        sel: npt.NDArray[np.intp] | slice = slice(None)
         factor: FloatArray | None = None
         if decay_1_s is not None:
-            factor = np.exp(np.outer(self._steps_s, -decay_1_s))  # (chunk, k)
+            idx = np.flatnonzero(decay_1_s)
+            if idx.size:
+                sel = idx if 4 * idx.size < decay_1_s.size else slice(None)
+                factor = np.exp(np.outer(self._steps_s, -decay_1_s[sel]))  # (chunk, |sel|)
         k = self.basis.size
         n_out = self.basis.output_gain.shape[0]
         c_all = (forces @ t.hold_input).view(np.complex128)  # (J, k): increments per hold
@@ -281,12 +295,12 @@ class BlockPropagator:
             c = c_all[pos : pos + m]
             c *= t.shrink[:m]
             if factor is not None:
-                c /= factor[:m]
+                c[:, sel] /= factor[:m]
             np.cumsum(c, axis=0, out=c)
             c += zs[pos]
             c *= t.grow[:m]
             if factor is not None:
-                c *= factor[:m]
+                c[:, sel] *= factor[:m]
             zs[pos + 1 : pos + m + 1] = c
             pos += m
         y = zs[:J].view(np.float64) @ t.readout_z
@@ -296,14 +310,14 @@ class BlockPropagator:
         if n < J * H:  # the state one sample after the last: inside the last hold
             r = n - (J - 1) * H
             lam = self.basis.eigenvalues
-            z_end = np.exp(lam * (r * self.dt_s)) * zs[J - 1] + _zoh_gain(
-                lam, r * self.dt_s
-            ) * (self.basis.input_gain @ forces[-1])
+            z_end = np.exp(lam * (r * self.dt_s)) * zs[J - 1] + _zoh_gain(lam, r * self.dt_s) * (
+                self.basis.input_gain @ forces[-1]
+            )
         return np.ascontiguousarray(y), z_end.copy()
 
 
 def _zoh_gain(lam: ComplexArray, t_s: npt.ArrayLike) -> ComplexArray:
-    """(exp(lambda t) - 1) / lambda for every t (rows) and lambda (columns); -> t if lambda t -> 0."""
+    """(exp(lambda t) - 1) / lambda for every t (rows), lambda (columns); t if lambda t -> 0."""
     t = np.asarray(t_s, dtype=float)
     lt = np.multiply.outer(t, lam)
     small = np.abs(lt) < 1e-12

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -131,8 +132,9 @@ class Runout:
     outer_radius_m : float
     """
 
-    def __init__(self, probes: Sequence[Probe], amplitude_m: float, phase_rad: float,
-                 outer_radius_m: float) -> None:
+    def __init__(
+        self, probes: Sequence[Probe], amplitude_m: float, phase_rad: float, outer_radius_m: float
+    ) -> None:
         scale = amplitude_m * np.array([p.radius_m for p in probes]) / outer_radius_m
         angle = np.array([p.angle_rad for p in probes]) - phase_rad
         # cos(angle - rotor) = cos(angle) cos(rotor) + sin(angle) sin(rotor)
@@ -140,7 +142,8 @@ class Runout:
 
     def __call__(self, rotor_angle_rad: FloatArray) -> FloatArray:
         """Runout (m), shape (n_probes, n_samples), at rotor angles (rad)."""
-        return self._mix @ np.stack([np.cos(rotor_angle_rad), np.sin(rotor_angle_rad)])
+        cos_sin = np.exp(1j * rotor_angle_rad).view(np.float64).reshape(-1, 2)
+        return self._mix @ cos_sin.T
 
 
 class FaultInjector:
@@ -150,23 +153,26 @@ class FaultInjector:
     probe before the fault started (0 if none).
     """
 
-    def __init__(self, probes: Sequence[Probe], faults: Sequence[ProbeFault],
-                 range_m: float) -> None:
+    def __init__(
+        self, probes: Sequence[Probe], faults: Sequence[ProbeFault], range_m: float
+    ) -> None:
         index = {p.probe_id: i for i, p in enumerate(probes)}
         for i, f in enumerate(faults):
             if f.probe_id not in index:
                 raise ConfigError(
-                    f"sim.probe_faults[{i}].probe_id", f.probe_id,
+                    f"sim.probe_faults[{i}].probe_id",
+                    f.probe_id,
                     f"no such probe (known: {sorted(index)})",
                 )
         self._faults = [(index[f.probe_id], f) for f in faults]
         self._range = range_m
         self._last_good = np.zeros(len(probes))
 
-    def apply(self, y: FloatArray, t_s: FloatArray) -> None:
+    def apply(self, y: npt.NDArray[np.floating[Any]], t_s: npt.ArrayLike) -> None:
         """Modify readings ``y`` (n_probes, n) in place at sample times ``t_s`` (s)."""
+        t_s = np.asarray(t_s)
         if not self._faults:
-            self._last_good = y[:, -1].copy()
+            self._last_good = y[:, -1].astype(float)
             return
         bad = np.zeros(y.shape, dtype=bool)
         for row, f in self._faults:

@@ -208,8 +208,7 @@ class _SegmentParser:
             raise self.fail(
                 self.tokens[0],
                 " ".join(self.tokens[1:]),
-                f"expects {len(names)} value(s): {self.tokens[0]} {' '.join(names)}, "
-                f"got {given}",
+                f"expects {len(names)} value(s): {self.tokens[0]} {' '.join(names)}, got {given}",
             )
 
     def rpm(self, pos: int, name: str) -> float:

@@ -39,12 +39,12 @@ class Recording:
     @property
     def t_s(self) -> FloatArray:
         """Sample times, s since the first sample."""
-        return np.arange(self.samples_m.shape[1]) / self.sample_rate_hz
+        return np.arange(self.samples_m.shape[1], dtype=float) / self.sample_rate_hz
 
     @property
     def speed_t_s(self) -> FloatArray:
         """Speed sample times, s since the first probe sample."""
-        return (self.speed_stamp_ns - self.start_ns) * 1e-9
+        return np.asarray(self.speed_stamp_ns - self.start_ns, dtype=np.float64) * 1e-9
 
     def probe(self, probe_id: str) -> FloatArray:
         return self.samples_m[self.probe_ids.index(probe_id)]
@@ -68,7 +68,8 @@ def collect(events: Iterable[SimEvent]) -> Recording:
     ids = tuple(chunks)
     data = (
         np.vstack([np.concatenate(chunks[i]).astype(np.float64) for i in ids])
-        if ids else np.zeros((0, 0))
+        if ids
+        else np.zeros((0, 0))
     )
     return Recording(
         start_ns=min(first.values()) if first else 0,

@@ -86,8 +86,9 @@ class Scenario:
         return dataclasses.replace(base, probe_faults=self.probe_faults, lock_in_amplitude_m=lock)
 
     # -- ground truth ----------------------------------------------------------------------
-    def zones_crossed(self, low_rpm: float | None = None,
-                      high_rpm: float | None = None) -> list[Zone]:
+    def zones_crossed(
+        self, low_rpm: float | None = None, high_rpm: float | None = None
+    ) -> list[Zone]:
         """Map zones that overlap the speed range the run covers."""
         lo = self.profile.min_rpm if low_rpm is None else low_rpm
         hi = self.profile.max_rpm if high_rpm is None else high_rpm
@@ -142,8 +143,14 @@ class Scenario:
             source = "simulation"
             extra = " (achieved speed in the simulation)"
         events = expected_timeline(
-            t, v, self.flutter_map, self.approach_margin_rpm, self.critical_margin_rpm,
-            locked, self.probe_faults, extra,
+            t,
+            v,
+            self.flutter_map,
+            self.approach_margin_rpm,
+            self.critical_margin_rpm,
+            locked,
+            self.probe_faults,
+            extra,
         )
         lo, hi = float(np.min(v)), float(np.max(v))
         crit = [c.to_dict() for c in self.flutter_map.critical_speeds if lo <= c.rpm <= hi]
@@ -169,7 +176,8 @@ def _first_flutter_zone_with_exit(fm: FlutterMap, scenario: str) -> tuple[Zone, 
         if not z.open_end and above:
             return z, above[0]
     raise ConfigError(
-        f"scenario {scenario}", fm.model.name,
+        f"scenario {scenario}",
+        fm.model.name,
         "the disk's map has no flutter zone with a stable speed above it",
     )
 
@@ -183,10 +191,12 @@ def _stable_below(fm: FlutterMap, zone: Zone, lead_rpm: float) -> float:
     return 0.0
 
 
-def _widest_window(fm: FlutterMap, margin_rpm: float, critical_margin_rpm: float,
-                   min_fraction: float) -> SpeedWindow:
-    windows = fm.safe_windows(margin_rpm, min_rpm=min_fraction * fm.max_rpm,
-                              critical_margin_rpm=critical_margin_rpm)
+def _widest_window(
+    fm: FlutterMap, margin_rpm: float, critical_margin_rpm: float, min_fraction: float
+) -> SpeedWindow:
+    windows = fm.safe_windows(
+        margin_rpm, min_rpm=min_fraction * fm.max_rpm, critical_margin_rpm=critical_margin_rpm
+    )
     if not windows:
         raise ConfigError("scenario steady-stable", fm.model.name, "no stable speed window")
     return max(windows, key=lambda w: w.end_rpm - w.start_rpm)
@@ -194,9 +204,7 @@ def _widest_window(fm: FlutterMap, margin_rpm: float, critical_margin_rpm: float
 
 def _profile(*parts: tuple[str, float, float, float]) -> SpeedProfile:
     """Segments from (kind, start_rpm, end_rpm, duration_s); zero-length ones dropped."""
-    segs = tuple(
-        Segment(kind, d, a, b) for kind, a, b, d in parts if d > 0
-    )
+    segs = tuple(Segment(kind, d, a, b) for kind, a, b, d in parts if d > 0)
     return SpeedProfile(segs)
 
 
@@ -205,8 +213,9 @@ def _ramp_s(a: float, b: float, rate_rpm_s: float) -> float:
 
 
 # -- the scenarios -------------------------------------------------------------------------
-def runup_through_zone(fm: FlutterMap, ramp_rpm_s: float = 10.0, lead_rpm: float = 100.0,
-                       hold_s: float = 3.0) -> Scenario:
+def runup_through_zone(
+    fm: FlutterMap, ramp_rpm_s: float = 10.0, lead_rpm: float = 100.0, hold_s: float = 3.0
+) -> Scenario:
     """Run up from a stable speed through the first flutter zone to a stable speed above.
 
     Parameters
@@ -238,8 +247,13 @@ def runup_through_zone(fm: FlutterMap, ramp_rpm_s: float = 10.0, lead_rpm: float
     )
 
 
-def steady_stable(fm: FlutterMap, hold_s: float = 10.0, margin_rpm: float = 50.0,
-                  critical_margin_rpm: float = 50.0, min_fraction: float = 0.25) -> Scenario:
+def steady_stable(
+    fm: FlutterMap,
+    hold_s: float = 10.0,
+    margin_rpm: float = 50.0,
+    critical_margin_rpm: float = 50.0,
+    min_fraction: float = 0.25,
+) -> Scenario:
     """Hold the middle of the widest stable window.
 
     Parameters
@@ -263,9 +277,15 @@ def steady_stable(fm: FlutterMap, hold_s: float = 10.0, margin_rpm: float = 50.0
     )
 
 
-def lock_in(fm: FlutterMap, approach_rpm_s: float = 20.0, zone_rpm_s: float = 4.0,
-            lead_rpm: float = 100.0, lock_fraction: float = 0.3, hold_s: float = 5.0,
-            rundown_rpm_s: float = 20.0) -> Scenario:
+def lock_in(
+    fm: FlutterMap,
+    approach_rpm_s: float = 20.0,
+    zone_rpm_s: float = 4.0,
+    lead_rpm: float = 100.0,
+    lock_fraction: float = 0.3,
+    hold_s: float = 5.0,
+    rundown_rpm_s: float = 20.0,
+) -> Scenario:
     """Run up slowly into the first flutter zone with a drive too weak to pull through.
 
     Parameters
@@ -305,7 +325,8 @@ def lock_in(fm: FlutterMap, approach_rpm_s: float = 20.0, zone_rpm_s: float = 4.
         sat = cfg.saturation_amplitude_m
         if math.isinf(sat):
             raise ConfigError(
-                "sim.saturation_amplitude_m", sat,
+                "sim.saturation_amplitude_m",
+                sat,
                 "lock-in needs a finite saturation amplitude (a bounded limit cycle)",
             )
         return lock_fraction * sat * math.sqrt(growth)
@@ -347,8 +368,13 @@ def sensor_fault(fm: FlutterMap, fault_probe_id: str = "p1", hold_s: float = 12.
     )
 
 
-def critical_pass(fm: FlutterMap, span_rpm: float = 150.0, ramp_rpm_s: float = 15.0,
-                  hold_s: float = 2.0, zone_margin_rpm: float = 50.0) -> Scenario:
+def critical_pass(
+    fm: FlutterMap,
+    span_rpm: float = 150.0,
+    ramp_rpm_s: float = 15.0,
+    hold_s: float = 2.0,
+    zone_margin_rpm: float = 50.0,
+) -> Scenario:
     """Ramp through the first (lowest) critical speed, staying clear of every zone.
 
     Parameters
@@ -372,7 +398,8 @@ def critical_pass(fm: FlutterMap, span_rpm: float = 150.0, ramp_rpm_s: float = 1
             hi = min(hi, z.start_rpm - zone_margin_rpm)
         else:
             raise ConfigError(
-                "scenario critical-pass", c.rpm,
+                "scenario critical-pass",
+                c.rpm,
                 f"the first critical speed lies within {zone_margin_rpm:g} rpm of a zone",
             )
     profile = _profile(

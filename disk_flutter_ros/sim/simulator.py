@@ -125,9 +125,14 @@ class Simulator:
         the plate.
     """
 
-    def __init__(self, model: DiskModel, probes: Sequence[Probe] | None = None,
-                 config: SimConfig | None = None, seed: int = 0,
-                 system: DiskSystem | None = None) -> None:
+    def __init__(
+        self,
+        model: DiskModel,
+        probes: Sequence[Probe] | None = None,
+        config: SimConfig | None = None,
+        seed: int = 0,
+        system: DiskSystem | None = None,
+    ) -> None:
         from ..errors import ConfigError
 
         self.model = model
@@ -141,7 +146,8 @@ class Simulator:
         cut_r = self.config.cut_radius_fraction * b
         if cut_r < a:
             raise ConfigError(
-                "sim.cut_radius_fraction", self.config.cut_radius_fraction,
+                "sim.cut_radius_fraction",
+                self.config.cut_radius_fraction,
                 f"puts the cutting force at {cut_r:g} m, inside the hole (a = {a} m)",
             )
         self.system = system if system is not None else assemble(model)
@@ -222,7 +228,8 @@ class Simulator:
         n_p = len(self.probes)
         frame_len = cfg.samples_per_frame
         beta = 0.0 if math.isinf(cfg.saturation_amplitude_m) else cfg.nonlinear_damping_1_s_m2
-        lo, hi = -cfg.probe_range_m, cfg.probe_range_m
+        lo, hi = np.float32(-cfg.probe_range_m), np.float32(cfg.probe_range_m)
+        noise_rms = np.float32(cfg.probe_noise_rms_m)
 
         forces_rng, noise_rng = (
             np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(2)
@@ -234,12 +241,25 @@ class Simulator:
         rms_cut[-1] = cfg.cut_force_rms_n
         faults = (
             FaultInjector(self.probes, cfg.probe_faults, cfg.probe_range_m)
-            if cfg.probe_faults else None
+            if cfg.probe_faults
+            else None
         )
-        runout = Runout(self.probes, cfg.runout_amplitude_m, cfg.runout_phase_rad,
-                        self.model.geometry.outer_radius_m) if cfg.runout_amplitude_m > 0 else None
-        drive = Drive(float(profile.speed_rpm(0.0)), cfg.lock_in_amplitude_m,
-                      cfg.lock_in_release_fraction, cfg.drive_catch_up_rpm_s)
+        runout = (
+            Runout(
+                self.probes,
+                cfg.runout_amplitude_m,
+                cfg.runout_phase_rad,
+                self.model.geometry.outer_radius_m,
+            )
+            if cfg.runout_amplitude_m > 0
+            else None
+        )
+        drive = Drive(
+            float(profile.speed_rpm(0.0)),
+            cfg.lock_in_amplitude_m,
+            cfg.lock_in_release_fraction,
+            cfg.drive_catch_up_rpm_s,
+        )
 
         starts = np.arange(0, total, block)
         ends = np.minimum(starts + block, total)
@@ -269,8 +289,9 @@ class Simulator:
         def frames(length: int) -> list[ProbeFrameData]:
             stamp = self._stamp(frame_first, fs)
             return [
-                ProbeFrameData(p.probe_id, stamp, fs, p.radius_m, p.angle_rad,
-                               frame[i, :length].copy())
+                ProbeFrameData(
+                    p.probe_id, stamp, fs, p.radius_m, p.angle_rad, frame[i, :length].copy()
+                )
                 for i, p in enumerate(self.probes)
             ]
 
@@ -285,7 +306,7 @@ class Simulator:
             log.block_start_s.append(t0)
             log.block_speed_rpm.append(s0)
             if step.change is not None:
-                log.truth_events.append(self._lock_event(step.change, t0, s0, amp))
+                log.truth_events.append(self._lock_event(step.change, t0, s0, amp, any_unstable))
             j_hi = min(math.ceil((g0 + n) * speed_rate / fs) - 1, last_speed)
             if j_hi >= next_speed:
                 rate = (s1 - s0) / (t1 - t0)
@@ -299,7 +320,8 @@ class Simulator:
             if new_key != key:
                 new_basis = self.basis(*new_key)
                 z = (
-                    np.zeros(new_basis.size, dtype=complex) if basis is None
+                    np.zeros(new_basis.size, dtype=complex)
+                    if basis is None
                     else new_basis.from_state(basis.to_state(z))
                 )
                 basis, key = new_basis, new_key
@@ -314,7 +336,8 @@ class Simulator:
             decay = None
             if beta > 0:
                 decay = beta * amps * amps
-                if decay.max(initial=0.0) < NONLINEAR_MIN_RATE_1_S:
+                decay[decay < NONLINEAR_MIN_RATE_1_S] = 0.0
+                if not decay.any():
                     decay = None
             y, z = prop.advance(z, u, n, decay)
             # 5. probes
@@ -324,16 +347,19 @@ class Simulator:
             if runout is not None:
                 y += runout(rotor + tau * (w0 + 0.5 * alpha * tau))
             rotor = (rotor + (t1 - t0) * (w0 + 0.5 * alpha * (t1 - t0))) % (2 * np.pi)
-            if cfg.probe_noise_rms_m > 0:
-                y += noise_rng.standard_normal((n, n_p)).T * cfg.probe_noise_rms_m
-            np.clip(y, lo, hi, out=y)
+            y32 = y.astype(np.float32)
+            if noise_rms > 0:
+                noise = noise_rng.standard_normal((n_p, n), dtype=np.float32)
+                noise *= noise_rms
+                y32 += noise
+            np.clip(y32, lo, hi, out=y32)
             if faults is not None:
-                faults.apply(y, t0 + tau)
+                faults.apply(y32, t0 + tau)
             # emit
             pos = 0
             while pos < n:
                 k = min(frame_len - fill, n - pos)
-                frame[:, fill : fill + k] = y[:, pos : pos + k]
+                frame[:, fill : fill + k] = y32[:, pos : pos + k]
                 fill += k
                 pos += k
                 if fill == frame_len:
@@ -355,19 +381,21 @@ class Simulator:
             yield from frames(fill)
         yield from pending
 
-    def _lock_event(self, change: str, t_s: float, speed_rpm: float,
-                    amplitude_m: float) -> dict[str, Any]:
+    def _lock_event(
+        self, change: str, t_s: float, speed_rpm: float, amplitude_m: float, unstable: bool
+    ) -> dict[str, Any]:
         engaged = change == "engaged"
+        state = "LOCKED_IN" if engaged else ("FLUTTER" if unstable else "OK")
         note = (
             f"lock-in engaged: flutter rim amplitude {amplitude_m:.3g} m above "
             f"{self.config.lock_in_amplitude_m:g} m; the drive cannot raise the speed"
-            if engaged else
-            f"lock-in released: flutter rim amplitude {amplitude_m:.3g} m; the drive "
+            if engaged
+            else f"lock-in released: flutter rim amplitude {amplitude_m:.3g} m; the drive "
             "catches up with the command"
         )
         return {
             "t_s": t_s,
-            "expected_state": "LOCKED_IN" if engaged else "FLUTTER",
+            "expected_state": state,
             "speed_rpm": speed_rpm,
             "note": note,
         }

@@ -130,8 +130,7 @@ def expected_timeline(
         elif state is State.APPROACHING:
             z = zones[int(near_zone[j])]
             text = (
-                f"within {approach_margin_rpm:g} rpm of zone "
-                f"{z.start_rpm:.1f}-{z.end_rpm:.1f} rpm"
+                f"within {approach_margin_rpm:g} rpm of zone {z.start_rpm:.1f}-{z.end_rpm:.1f} rpm"
             )
         else:
             text = "stable: clear of zones and critical speeds"
@@ -143,10 +142,12 @@ def expected_timeline(
     key = level * 1000 + np.where(level == 3, zone_idx, 0) + np.where(level == 5, fault_at, 0)
     change = np.flatnonzero(np.diff(key)) + 1
     for j in np.concatenate([[0], change]).astype(int).tolist():
-        events.append({
-            "t_s": float(t[j]),
-            "expected_state": _PRIORITY[level[j]].value,
-            "speed_rpm": float(v[j]),
-            "note": note(j),
-        })
+        events.append(
+            {
+                "t_s": float(t[j]),
+                "expected_state": _PRIORITY[level[j]].value,
+                "speed_rpm": float(v[j]),
+                "note": note(j),
+            }
+        )
     return events

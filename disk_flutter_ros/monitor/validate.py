@@ -1,0 +1,96 @@
+"""Checks of raw input values (stamps, speeds, sample rates, samples) before they are used.
+
+Every check returns plain words for a fault instead of raising: the monitor never raises
+on bad data, it records a fault.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from .config import MonitorConfig
+from .spectrum import band_bins, segment_length
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Largest accepted stamp (ns): about 146 years.
+MAX_STAMP_NS = 2**62
+
+
+def as_stamp(v: object) -> int | None:
+    """A non-negative integer stamp (ns) from ``v``, or None if it is not one.
+
+    Integers (Python or numpy) and finite integral-valued floats are accepted; booleans,
+    NaN, negative or absurdly large values are not.
+    """
+    if isinstance(v, bool):
+        return None
+    finite_float = isinstance(v, float | np.floating) and math.isfinite(float(v))
+    if not (isinstance(v, int | np.integer) or finite_float):
+        return None
+    iv = int(v)  # type: ignore[call-overload]
+    return iv if 0 <= iv < MAX_STAMP_NS else None
+
+
+def as_float(v: object) -> float | None:
+    """``v`` as a float if it is a real number (not a bool), else None."""
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+        return None
+    try:
+        return float(v)
+    except (OverflowError, ValueError):
+        return None
+
+
+def speed_problem(speed_rpm: object, config: MonitorConfig) -> str | None:
+    """Why a speed value (rpm) is impossible, or None if it is plausible."""
+    v = as_float(speed_rpm)
+    if v is None or not math.isfinite(v) or v < 0 or v > config.max_speed_rpm:
+        return f"impossible value {speed_rpm!r:.40} rpm (valid: 0 to {config.max_speed_rpm:g} rpm)"
+    return None
+
+
+def rate_problem(sample_rate_hz: object, config: MonitorConfig) -> str | None:
+    """Why a sample rate (Hz) cannot be used, or None if it can."""
+    fs = as_float(sample_rate_hz)
+    if fs is None or not math.isfinite(fs) or fs <= 0 or fs > config.max_sample_rate_hz:
+        return (
+            f"impossible sample rate {sample_rate_hz!r:.40} Hz "
+            f"(valid: > 0 to {config.max_sample_rate_hz:g})"
+        )
+    nperseg = segment_length(fs, config.segment_s)
+    lo, hi = band_bins(fs, nperseg, config.min_freq_hz, config.max_freq_hz)
+    if hi - lo < 4:
+        return f"sample rate {fs:g} Hz too low for the analysis band from {config.min_freq_hz:g} Hz"
+    return None
+
+
+def sample_problems(
+    samples_m: object, config: MonitorConfig
+) -> tuple[FloatArray | None, dict[str, str]]:
+    """The samples as a float64 array and the problems found, keyed by fault kind.
+
+    Kinds: ``"samples"`` (not numbers / not 1-D), ``"empty"``, ``"nan"`` (NaN or inf),
+    ``"saturated"`` (``|x| >= saturation_m``).
+    """
+    try:
+        x = np.asarray(samples_m, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        return None, {"samples": "samples are not numbers"}
+    if x.ndim != 1:
+        return None, {"samples": f"samples must be a 1-D array, got shape {x.shape}"}
+    if x.size == 0:
+        return None, {"empty": "empty frame"}
+    finite = np.isfinite(x)
+    if not finite.all():
+        bad = int(x.size - np.count_nonzero(finite))
+        return None, {"nan": f"{bad} of {x.size} samples are NaN/inf"}
+    peak = float(np.max(np.abs(x)))
+    if peak >= config.saturation_m:
+        return None, {
+            "saturated": f"saturated: |x| reached {peak:.3g} m (range {config.saturation_m:g} m)"
+        }
+    return x, {}
