@@ -536,7 +536,11 @@ class Monitor:
             min_dwell_s=cfg.min_dwell_s,
             map_max_rpm=fmap.max_rpm,
         )
+        # In FLUTTER / LOCKED_IN the component that matters is the zone's, even when another
+        # line happens to be stronger: report it as the dominant measured component.
         dom = an.dominant
+        if state in (State.FLUTTER, State.LOCKED_IN) and an.zone_component is not None:
+            dom = an.zone_component
         nan = math.nan
         return Assessment(
             stamp_ns=now,
