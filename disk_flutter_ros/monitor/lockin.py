@@ -85,7 +85,10 @@ class LockInDetector:
     def _zone_for(self, freq_hz: float) -> Zone | None:
         best: tuple[float, Zone] | None = None
         for z in self._zones:
-            d = abs(freq_hz - z.frequency_hz)
+            # Distance to the band of frequencies the zone's eigenvalue takes across it.
+            fs = [f for f in (z.start_frequency_hz, z.frequency_hz, z.end_frequency_hz) if f == f]
+            lo, hi = min(fs), max(fs)
+            d = max(lo - freq_hz, freq_hz - hi, 0.0)
             if d <= self._cfg.match_tolerance(z.frequency_hz) and (best is None or d < best[0]):
                 best = (d, z)
         return None if best is None else best[1]

@@ -370,7 +370,8 @@ class Monitor:
         component = None
         zone = self._zone_for_component(speed)
         if zone is not None:
-            targets = [zone.frequency_hz] + [ln.freq_hz for ln in lines if ln.growth_rate_1_s > 0]
+            targets = [zone.frequency_at(speed)]
+            targets += [ln.freq_hz for ln in lines if ln.growth_rate_1_s > 0]
             for p in peaks:
                 if p.kind != RUNOUT and any(
                     abs(p.freq_hz - f) <= cfg.match_tolerance(f) for f in targets

@@ -5,9 +5,11 @@ pair only the member with omega > 0 is kept (the physical frequency); real eigen
 (divergence, over-damped, rigid) are kept as they are.
 
 Labels: the dominant free-plate mode (n, s) by modal participation; the wave type from
-the travelling direction of the n-component (space-fixed frame) and the Krein energy sign:
-backward-travelling is BW; forward-travelling with positive energy is FW, with negative
-energy (a backward wave past its critical speed) RW; n = 0 is ST (standing).
+the travelling direction of the n-component (space-fixed frame): backward-travelling is
+BW; above n Omega it is FW; forward-travelling below n Omega is RW (a backward wave
+past its critical speed, carried forward by the rotation); a standing-like mixture
+pinned by the guides is RW or BW by its Krein energy sign (omega^2 |q|^2 + q^H K q,
+which the zone search also uses); n = 0 is ST (standing).
 """
 
 from __future__ import annotations
@@ -142,12 +144,16 @@ def classify(
             waves.append(Wave.ST)
         elif clear[j] and travel[j] > 0:
             waves.append(Wave.BW)
+        elif w[j] > n_lab[j] * omega:
+            # Above n Omega only a forward wave lives (rotating-frame frequency > 0).
+            waves.append(Wave.FW)
         elif clear[j]:
-            waves.append(Wave.RW if energy[j] < 0 else Wave.FW)
-        else:  # standing-like mixture (guides pin it): classify by frequency and energy
-            waves.append(
-                Wave.RW if energy[j] < 0 else Wave.FW if w[j] > n_lab[j] * omega else Wave.BW
-            )
+            # Forward-travelling in space below n Omega: a backward wave carried forward by
+            # the rotation, the reflected wave.
+            waves.append(Wave.RW)
+        else:
+            # A standing-like mixture the guides pin: the Krein energy sign tells.
+            waves.append(Wave.RW if energy[j] < 0 else Wave.BW)
     return n_lab.astype(np.int64), s_lab.astype(np.int64), tuple(waves), energy
 
 

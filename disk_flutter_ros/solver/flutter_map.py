@@ -12,6 +12,7 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,7 @@ class PredictedLine:
     label: str
     freq_hz: float
     growth_rate_1_s: float
+    branch: int = -1
 
 
 @dataclass(frozen=True)
@@ -84,17 +86,38 @@ class FlutterMap:
     def model_sha256(self) -> str:
         return model_hash(self.model)
 
+    @cached_property
+    def _line_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[str, ...]]:
+        """All branches on one speed grid (NaN where a branch is absent), for fast queries."""
+        grid = np.unique(np.concatenate([b.speed_rpm for b in self.branches] or [np.zeros(0)]))
+        F = np.full((len(self.branches), grid.size), np.nan)
+        G = np.full_like(F, np.nan)
+        for i, b in enumerate(self.branches):
+            idx = np.searchsorted(grid, b.speed_rpm)
+            F[i, idx] = b.freq_hz
+            G[i, idx] = b.growth_rate_1_s
+        return grid, F, G, tuple(b.label for b in self.branches)
+
     def predicted_lines(self, speed_rpm: float) -> list[PredictedLine]:
-        """Lines (Hz, labelled) at ``speed_rpm``, interpolated along the tracked branches."""
-        out = []
-        for b in self.branches:
-            if b.speed_rpm.size == 0 or not b.speed_rpm[0] <= speed_rpm <= b.speed_rpm[-1]:
-                continue
-            f = float(np.interp(speed_rpm, b.speed_rpm, b.freq_hz))
-            g = float(np.interp(speed_rpm, b.speed_rpm, b.growth_rate_1_s))
-            out.append(PredictedLine(b.label, f, g))
-        out.sort(key=lambda line: line.freq_hz)
-        return out
+        """Lines (Hz, labelled) at ``speed_rpm``, interpolated along the tracked branches.
+
+        ``PredictedLine.branch`` is the index of the branch in ``branches`` (labels name a
+        family, they do not identify a line).
+        """
+        grid, F, G, labels = self._line_table
+        if grid.size == 0 or not grid[0] <= speed_rpm <= grid[-1]:
+            return []
+        k = int(np.clip(np.searchsorted(grid, speed_rpm) - 1, 0, max(grid.size - 2, 0)))
+        if grid.size == 1:
+            w, k1 = 0.0, k
+        else:
+            k1 = k + 1
+            w = (speed_rpm - grid[k]) / (grid[k1] - grid[k])
+        f = (1 - w) * F[:, k] + w * F[:, k1]
+        g = (1 - w) * G[:, k] + w * G[:, k1]
+        ok = np.flatnonzero(np.isfinite(f))
+        order = ok[np.argsort(f[ok], kind="stable")]
+        return [PredictedLine(labels[i], float(f[i]), float(g[i]), int(i)) for i in order]
 
     def zone_at(self, speed_rpm: float) -> Zone | None:
         """The zone containing ``speed_rpm`` (the fastest-growing one if several), or None."""

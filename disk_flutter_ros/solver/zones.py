@@ -51,10 +51,21 @@ class Zone:
     peak_rpm: float
     open_start: bool = False
     open_end: bool = False
+    start_frequency_hz: float = float("nan")
+    end_frequency_hz: float = float("nan")
 
     @property
     def width_rpm(self) -> float:
         return self.end_rpm - self.start_rpm
+
+    def frequency_at(self, rpm: float) -> float:
+        """The unstable eigenvalue's frequency (Hz) at ``rpm`` inside the zone: piecewise
+        linear through the start, peak and end (clamped outside)."""
+        xs = [self.start_rpm, self.peak_rpm, self.end_rpm]
+        fs = [self.start_frequency_hz, self.frequency_hz, self.end_frequency_hz]
+        pts = [(x, f) for x, f in zip(xs, fs, strict=True) if f == f]
+        pts.sort()
+        return float(np.interp(rpm, [p[0] for p in pts], [p[1] for p in pts]))
 
     def contains(self, rpm: float) -> bool:
         return self.start_rpm <= rpm <= self.end_rpm
@@ -70,6 +81,8 @@ class Zone:
             "peak_rpm": self.peak_rpm,
             "open_start": self.open_start,
             "open_end": self.open_end,
+            "start_frequency_hz": self.start_frequency_hz,
+            "end_frequency_hz": self.end_frequency_hz,
         }
 
     @classmethod
@@ -84,6 +97,8 @@ class Zone:
             peak_rpm=float(d["peak_rpm"]),
             open_start=bool(d.get("open_start", False)),
             open_end=bool(d.get("open_end", False)),
+            start_frequency_hz=float(d.get("start_frequency_hz", d["frequency_hz"])),
+            end_frequency_hz=float(d.get("end_frequency_hz", d["frequency_hz"])),
         )
 
 
@@ -342,6 +357,8 @@ def _refine(
         peak_rpm=float(peak_rpm),
         open_start=open_start,
         open_end=open_end,
+        start_frequency_hz=abs(ch.freq(0)),
+        end_frequency_hz=abs(ch.freq(-1)),
     )
 
 
