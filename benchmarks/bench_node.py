@@ -2,10 +2,11 @@
 
 1. CPU of the node process at the reference load (4 probes at 20 kHz in 1000-sample
    frames, speed at 50 Hz, updates at 10 Hz), from /proc over 15 s of publishing.
-2. End-to-end latency: the speed sits just below the first zone with a large component at
-   the zone's frequency (WARN); then the speed and probe frames step into the zone; the
-   latency is from publishing the first frame inside the zone to receiving the ERROR
-   status, over repeated trials (median and p99), with a 0.1 s update period.
+2. End-to-end latency: the speed sits just below the first zone (WARN) while a component
+   at the zone's frequency grows (below the large-amplitude alarm level); then the speed
+   and probe frames step into the zone; the latency is from publishing the first frame
+   inside the zone to receiving the ERROR status, over 20 trials (median and p99), with
+   a 0.1 s update period.
 """
 
 from __future__ import annotations
@@ -119,15 +120,23 @@ def main() -> None:
         # 2. Latency trials inside the zone.
         latencies = []
         frame_s = FRAME / RATE
+        below, inside = zone.start_rpm - 30.0, zone.peak_rpm
         for _ in range(20):
-            # Just below the zone, the component already there (WARN), then step into the zone.
-            t = run_for(2.5, zone.start_rpm - 30.0, 1.0e-3, t)
+            t = run_for(3.0, below, 0.0, t)  # quiet, just below the zone: WARN
+            # A component at the zone's frequency starts to grow (still below the zone).
+            grow_t0 = t
+            start = time.monotonic()
+            while time.monotonic() - start < 2.0:
+                publish(below, t, min(5e-5 * math.exp(t - grow_t0), 4.5e-4))
+                t += frame_s
+                while time.monotonic() - start < t - grow_t0:
+                    rclpy.spin_once(node, timeout_sec=0.001)
             n_before = len(states)
             t_first = None
             start = time.monotonic()
             k = 0
             while time.monotonic() - start < 3.0:
-                publish(zone.peak_rpm, t, 1.0e-3)  # inside the zone: 1 mm at its frequency
+                publish(inside, t, min(5e-5 * math.exp(t - grow_t0), 4.5e-4))
                 t_first = t_first if t_first is not None else time.monotonic()
                 t += frame_s
                 k += 1
@@ -139,6 +148,8 @@ def main() -> None:
                     latencies.append(hit[0] - t_first)
                     break
         lat = np.array(latencies) * 1e3
+        if os.environ.get("BENCH_VERBOSE"):
+            print("  latencies (ms):", np.round(lat, 1).tolist())
         print("monitoring node over DDS (loopback), default disk")
         print(
             f"  reference load (4 probes x 20 kHz, 1000-sample frames): node CPU "

@@ -71,6 +71,7 @@ class MonitorNode(Node):
         self.fmap = fmap if fmap is not None else load_flutter_map(self.cfg, self.get_logger())
         self.monitor = Monitor(self.fmap, params.monitor_config(params.monitor_values(self)))
         self._last_state: str | None = None
+        self._in_zone = False
         self._last_diag_ns = -(10**18)
 
         self.pub_status = self.create_publisher(FlutterStatus, STATUS_TOPIC, qos.LATCHED)
@@ -98,10 +99,18 @@ class MonitorNode(Node):
 
     # -- inputs -------------------------------------------------------------------------
     def _on_speed(self, msg: SpindleSpeed) -> None:
-        self.monitor.on_speed(convert.stamp_ns(msg.header.stamp), float(msg.speed_rpm))
+        self._speed(convert.stamp_ns(msg.header.stamp), float(msg.speed_rpm))
 
     def _on_speed_f64(self, msg: Float64) -> None:
-        self.monitor.on_speed(self.get_clock().now().nanoseconds, float(msg.data))
+        self._speed(self.get_clock().now().nanoseconds, float(msg.data))
+
+    def _speed(self, stamp: int, rpm: float) -> None:
+        self.monitor.on_speed(stamp, rpm)
+        # Entering or leaving a zone is assessed at once, not at the next timer tick.
+        inside = self.fmap.zone_at(rpm) is not None if rpm == rpm else False
+        if inside != self._in_zone:
+            self._in_zone = inside
+            self._on_timer()
 
     def _on_probe(self, msg: ProbeFrame) -> None:
         self.monitor.on_probe_frame(
