@@ -57,7 +57,7 @@ def test_defaults_are_valid_and_derived_values():
     cfg = SimConfig()
     assert cfg.force_hold_samples == 5  # 20 kHz, 2 kHz bandwidth
     assert cfg.block_samples % cfg.force_hold_samples == 0
-    assert cfg.block_samples == 400
+    assert cfg.block_samples == 1000  # 50 ms
     assert cfg.nonlinear_damping_1_s_m2 == pytest.approx(1 / 5e-4**2)
     assert SimConfig(lock_in_amplitude_m=None).lock_in_amplitude_m is None
     assert SimConfig(saturation_amplitude_m=math.inf).saturation_amplitude_m == math.inf
@@ -83,7 +83,7 @@ def test_probe_fault_fields(fault, field):
 def test_dict_round_trip_and_unknown_keys():
     cfg = SimConfig(sample_rate_hz=10_000.0, probe_faults=(ProbeFault("p1", "nan", 1.0, 0.5),))
     assert SimConfig.from_dict(cfg.to_dict()) == cfg
-    with pytest.raises(ConfigError, match="sim.rate_hz"):
+    with pytest.raises(ConfigError, match=r"sim\.rate_hz"):
         SimConfig.from_dict({"rate_hz": 5})
     with pytest.raises(ConfigError, match=r"sim.probe_faults\[0\]"):
         SimConfig.from_dict({"probe_faults": [{"probe_id": "p0"}]})

@@ -11,9 +11,6 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from disk_flutter_ros.solver.eigen import rad_s_from_rpm
-from disk_flutter_ros.solver.model import DiskModel, EdgeLoads
-from disk_flutter_ros.solver.system import assemble
 from disk_flutter_ros.sim.integrator import (
     BlockPropagator,
     modal_basis,
@@ -21,6 +18,10 @@ from disk_flutter_ros.sim.integrator import (
     shape_matrix,
     state_matrix,
 )
+from disk_flutter_ros.sim.simulator import landau_decay_1_s
+from disk_flutter_ros.solver.eigen import rad_s_from_rpm
+from disk_flutter_ros.solver.model import DiskModel, EdgeLoads
+from disk_flutter_ros.solver.system import assemble
 
 FS = 10_000.0
 DT = 1.0 / FS
@@ -125,29 +126,35 @@ def _oscillator(sigma: float, omega: float) -> np.ndarray:
     return np.array([[0.0, 1.0], [-(omega**2 + sigma**2), 2.0 * sigma]])
 
 
-def test_amplitude_dependent_damping_follows_landau_solution():
-    """da/dt = (sigma - beta a^2) a: a^2(t) = a*^2 / (1 + (a*^2/a0^2 - 1) exp(-2 sigma t))."""
-    sigma, omega, beta = 2.0, 2 * np.pi * 40.0, 1.0 / (1e-3) ** 2
+@pytest.mark.parametrize(("sigma", "block"), [(2.0, 100), (-0.5, 500), (30.0, 1000)])
+def test_amplitude_dependent_damping_follows_landau_solution(sigma, block):
+    """Landau: da/dt = (sigma - beta a^2) a, so u = 1/a^2 = u0 E + (beta/sigma)(1 - E),
+    E = exp(-2 sigma t).
+
+    The simulator's per-block decay, applied by the propagator, must land on it at every
+    block end, also for blocks far longer than 1/sigma (no overshoot)."""
+    omega, beta, fs = 2 * np.pi * 40.0, 1.0 / (1e-3) ** 2, 10_000.0
     A = _oscillator(sigma, omega)
     one = np.ones((1, 1))
     basis = modal_basis(A, np.zeros((1, 1)), one, one, np.inf)
     assert basis.size == 1
     np.testing.assert_allclose(basis.eigenvalues[0], sigma + 1j * omega, rtol=1e-12)
-    block, fs = 100, 10_000.0
     prop = BlockPropagator(basis, 1 / fs, 1, block)
-    a0 = 1e-5
+    a0 = 1e-5 if sigma > 0 else 3e-3
     z = np.array([a0 / basis.rim_gain[0]], dtype=complex)
     amps, times = [], []
-    for i in range(600):  # 6 s
+    for i in range(int(6.0 * fs / block)):  # 6 s
         a = basis.amplitudes_m(z)
         amps.append(float(a[0]))
         times.append(i * block / fs)
-        _, z = prop.advance(z, np.zeros((block, 1)), block, beta * a**2)
+        decay = landau_decay_1_s(basis.eigenvalues.real, a, beta, block / fs)
+        _, z = prop.advance(z, np.zeros((block, 1)), block, decay)
     t = np.array(times)
-    a_star2 = sigma / beta
-    want = np.sqrt(a_star2 / (1 + (a_star2 / a0**2 - 1) * np.exp(-2 * sigma * t)))
-    np.testing.assert_allclose(amps, want, rtol=0.02)
-    assert amps[-1] == pytest.approx(np.sqrt(a_star2), rel=2e-3)  # saturated, bounded
+    e = np.exp(-2 * sigma * t)
+    want = 1 / np.sqrt(e / a0**2 + (beta / sigma) * (1 - e))
+    np.testing.assert_allclose(amps, want, rtol=1e-6)
+    if sigma > 0:
+        assert amps[-1] == pytest.approx(np.sqrt(sigma / beta), rel=1e-6)  # the limit cycle
 
 
 def test_real_and_zero_eigenvalues_match_expm_reference():

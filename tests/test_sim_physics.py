@@ -12,10 +12,8 @@ import hashlib
 import numpy as np
 import pytest
 import scipy.signal as ss
+from scipy.stats import norm
 
-from disk_flutter_ros.solver.eigen import eigenvalues, mode_set, rad_s_from_rpm
-from disk_flutter_ros.solver.model import DiskModel, EdgeLoads
-from disk_flutter_ros.solver.system import assemble
 from disk_flutter_ros.sim import (
     ProbeFrameData,
     SimConfig,
@@ -25,6 +23,9 @@ from disk_flutter_ros.sim import (
     default_probes,
     parse_profile,
 )
+from disk_flutter_ros.solver.eigen import eigenvalues, mode_set, rad_s_from_rpm
+from disk_flutter_ros.solver.model import DiskModel, EdgeLoads
+from disk_flutter_ros.solver.system import assemble
 
 FS = 10_000.0
 QUIET = {"sample_rate_hz": FS, "runout_amplitude_m": 0.0, "probe_noise_rms_m": 1e-9}
@@ -64,8 +65,9 @@ def _assert_peaks_predicted(peaks: np.ndarray, predicted: np.ndarray, df: float)
 
 def test_spectrum_peaks_at_predicted_frequencies(default_model, system, stable_rpm):
     cfg = SimConfig(**QUIET)
-    rec = collect(Simulator(default_model, config=cfg, seed=2, system=system).run(
-        f"hold {stable_rpm} 12s"))
+    rec = collect(
+        Simulator(default_model, config=cfg, seed=2, system=system).run(f"hold {stable_rpm} 12s")
+    )
     peaks, df = _peaks_hz(rec.samples_m[:, int(2 * FS) :], 12)
     ms = mode_set(system, rad_s_from_rpm(stable_rpm))
     predicted = ms.freq_hz[ms.freq_hz > 0]
@@ -78,7 +80,7 @@ def test_spectrum_peaks_at_predicted_frequencies(default_model, system, stable_r
 
 
 def test_cut_traction_moves_the_lines_as_the_solver_predicts(default_model, system, stable_rpm):
-    traction = -6e6
+    traction = -1e6  # compressive, still stable at this speed (-2e6 Pa is not)
     cfg = SimConfig(**QUIET, cut_force_rms_n=0.0)
     prof = f"hold {stable_rpm} 1s; cut 12s {traction}"
     rec = collect(Simulator(default_model, config=cfg, seed=5, system=system).run(prof))
@@ -115,25 +117,23 @@ def test_flutter_grows_at_predicted_rate_then_saturates(default_model, system, f
         Simulator(default_model, config=cfg, seed=4, system=system).run(f"hold {rpm!r} 14s")
     )
     env = _envelope(rec.samples_m, f0)
-    E = env.max(axis=0)[: 140_000].reshape(140, 1000).mean(axis=1)  # 0.1 s means
-    t = (np.arange(E.size) + 0.5) * 0.1
-    final = float(np.median(E[-30:-5]))
-    floor = float(E[5:20].min())
-    fit = (t > 0.5) & (E > 5 * floor) & (E < 0.1 * final)
-    fit &= np.cumsum(E >= 0.1 * final) == 0  # only the growth before saturation
+    mean_env = env.max(axis=0)[:140_000].reshape(140, 1000).mean(axis=1)  # 0.1 s means
+    t = (np.arange(mean_env.size) + 0.5) * 0.1
+    final = float(np.median(mean_env[-30:-5]))
+    floor = float(mean_env[5:20].min())
+    fit = (t > 0.5) & (mean_env > 5 * floor) & (mean_env < 0.1 * final)
+    fit &= np.cumsum(mean_env >= 0.1 * final) == 0  # only the growth before saturation
     assert fit.sum() >= 8, "no clean exponential stretch"
-    slope = np.polyfit(t[fit], np.log(E[fit]), 1)[0]
+    slope = np.polyfit(t[fit], np.log(mean_env[fit]), 1)[0]
     assert slope == pytest.approx(sigma, rel=0.15)
     # saturated: steady, and at the Landau level a* = saturation_amplitude * sqrt(sigma)
-    late = E[-40:-5]
+    late = mean_env[-40:-5]
     assert late.std() / late.mean() < 0.05
-    assert final < 0.05 * cfg.probe_range_m * 20
+    assert final < 0.5 * cfg.probe_range_m  # bounded well inside the probe's range
     ms = mode_set(system, rad_s_from_rpm(rpm))
     v = ms.vectors[:, int(np.argmax(ms.eigenvalues.real))]
     b = default_model.geometry.outer_radius_m
-    rim = max(
-        abs(system.shape_vector(b, th) @ v) for th in np.linspace(0, 2 * np.pi, 360, False)
-    )
+    rim = max(abs(system.shape_vector(b, th) @ v) for th in np.linspace(0, 2 * np.pi, 360, False))
     a_star = cfg.saturation_amplitude_m * np.sqrt(sigma)
     for i, p in enumerate(default_probes(default_model)):
         want = a_star * abs(system.shape_vector(p.radius_m, p.angle_rad) @ v) / rim
@@ -141,26 +141,32 @@ def test_flutter_grows_at_predicted_rate_then_saturates(default_model, system, f
         assert got == pytest.approx(want, rel=0.1)
 
 
-def test_outside_zones_the_vibration_stays_bounded(default_model, system, default_map,
-                                                   first_zone):
-    above = [w for w in default_map.safe_windows(0.0) if w.start_rpm >= first_zone.end_rpm][0]
+def test_outside_zones_the_vibration_stays_bounded(default_model, system, default_map, first_zone):
+    above = next(w for w in default_map.safe_windows(0.0) if w.start_rpm >= first_zone.end_rpm)
     for rpm in (0.5 * (above.start_rpm + above.end_rpm), 1200.0):
         assert default_map.zone_at(rpm) is None
         cfg = SimConfig(**QUIET)
         rec = collect(
             Simulator(default_model, config=cfg, seed=6, system=system).run(f"hold {rpm} 12s")
         )
-        rms = np.sqrt(np.mean(rec.samples_m.reshape(4, 12, -1) ** 2, axis=(0, 2)))
-        slope = np.polyfit(np.arange(4, 12), np.log(rms[4:]), 1)[0]
-        assert abs(slope) < 0.05 * first_zone.max_growth_rate_1_s
-        assert rms[4:].max() / rms[4:].min() < 2.0
+        # in a zone the amplitude would grow by exp(sigma * 4 s) > 100 between these halves
+        y = rec.samples_m
+        early = np.sqrt(np.mean(y[:, int(4 * FS) : int(8 * FS)] ** 2))
+        late = np.sqrt(np.mean(y[:, int(8 * FS) :] ** 2))
+        assert 0.6 < late / early < 1.6
         assert np.abs(rec.samples_m).max() < 3e-4
 
 
 def test_runout_is_a_1x_line_with_the_probe_geometry(default_model, system):
     rpm, amp, phase = 1500.0, 2e-5, 0.4
-    cfg = SimConfig(sample_rate_hz=FS, excitation_force_rms_n=0.0, cut_force_rms_n=0.0,
-                    probe_noise_rms_m=0.0, runout_amplitude_m=amp, runout_phase_rad=phase)
+    cfg = SimConfig(
+        sample_rate_hz=FS,
+        excitation_force_rms_n=0.0,
+        cut_force_rms_n=0.0,
+        probe_noise_rms_m=0.0,
+        runout_amplitude_m=amp,
+        runout_phase_rad=phase,
+    )
     rec = collect(Simulator(default_model, config=cfg, system=system).run(f"hold {rpm} 0.5s"))
     t = rec.t_s
     omega = rad_s_from_rpm(rpm)
@@ -171,14 +177,20 @@ def test_runout_is_a_1x_line_with_the_probe_geometry(default_model, system):
 
 
 def test_probe_noise_level_and_clipping(default_model, system):
-    cfg = SimConfig(sample_rate_hz=FS, excitation_force_rms_n=0.0, runout_amplitude_m=0.0,
-                    probe_noise_rms_m=2e-6, probe_range_m=3e-6)
+    cfg = SimConfig(
+        sample_rate_hz=FS,
+        excitation_force_rms_n=0.0,
+        runout_amplitude_m=0.0,
+        probe_noise_rms_m=2e-6,
+        probe_range_m=3e-6,
+    )
     rec = collect(Simulator(default_model, config=cfg, system=system).run("hold 1000 1s"))
     y = rec.samples_m
     assert np.abs(y).max() <= 3e-6 * (1 + 1e-6)
-    inside = np.abs(y) < 2.9e-6
-    assert np.std(y) == pytest.approx(2e-6 * 0.86, rel=0.1)  # clipped normal at 1.5 sigma
-    assert inside.mean() == pytest.approx(0.866, abs=0.02)
+    c = 1.5  # the range in units of the noise RMS: a normal clipped at +-c
+    var = (2 * norm.cdf(c) - 1) - 2 * c * norm.pdf(c) + 2 * c**2 * norm.sf(c)
+    assert np.std(y) == pytest.approx(2e-6 * np.sqrt(var), rel=0.02)
+    assert np.mean(np.abs(y) >= 3e-6 * (1 - 1e-6)) == pytest.approx(2 * norm.sf(c), abs=0.01)
 
 
 def _digest(events) -> str:
@@ -204,8 +216,9 @@ def test_same_seed_same_bytes_other_seed_other_bytes(default_model, system):
 
 
 def test_event_stream_order_stamps_and_frames(default_model, system):
-    cfg = SimConfig(sample_rate_hz=FS, samples_per_frame=700, speed_rate_hz=50.0,
-                    start_ns=1_000_000_000_000)
+    cfg = SimConfig(
+        sample_rate_hz=FS, samples_per_frame=700, speed_rate_hz=50.0, start_ns=1_000_000_000_000
+    )
     prof = parse_profile("hold 1500 0.5s; ramp 1500 1800 0.73s")
     sim = Simulator(default_model, config=cfg, system=system)
     events = list(sim.run(prof))

@@ -134,7 +134,7 @@ class SimConfig:
     samples_per_frame: int = 1000
     speed_rate_hz: float = 50.0
     start_ns: int = 0
-    block_duration_s: float = 0.02
+    block_duration_s: float = 0.05
     speed_resolution_rpm: float = 10.0
     mode_cutoff_hz: float = 5000.0
     eigen_cache_size: int = 64

@@ -20,8 +20,11 @@ frequency is integrated and counted twice (``weight`` = 2): x = Re(V (weight z))
 eigenvalues have weight 1. Modes above a cut-off frequency are dropped from integration
 and readout (their state is discarded when the basis changes), unless unstable.
 
-Amplitude-dependent damping (the saturating nonlinearity) enters as an extra real decay
-rate d_j >= 0 per mode, frozen over the block: z_j[k] is multiplied by exp(-d_j k dt).
+The forces are held over several samples (see :class:`BlockPropagator`), which the
+discretisation also treats exactly. Amplitude-dependent damping (the saturating
+nonlinearity, see :func:`~disk_flutter_ros.sim.simulator.landau_decay_1_s`) enters as an
+extra real decay rate d_j >= 0 per mode, constant over the block, applied exactly on the
+hold-to-hold step (inside a hold it is neglected: relative error < d_j hold dt).
 """
 
 from __future__ import annotations
@@ -283,7 +286,10 @@ class BlockPropagator:
             idx = np.flatnonzero(decay_1_s)
             if idx.size:
                 sel = idx if 4 * idx.size < decay_1_s.size else slice(None)
-                factor = np.exp(np.outer(self._steps_s, -decay_1_s[sel]))  # (chunk, |sel|)
+                # a decay beyond MAX_EXPONENT per chunk clamps the mode all the same, and
+                # the bound keeps the cumulative form finite
+                rate = np.minimum(decay_1_s[sel], MAX_EXPONENT / self._steps_s[-1])
+                factor = np.exp(np.outer(self._steps_s, -rate))  # (chunk, |sel|)
         k = self.basis.size
         n_out = self.basis.output_gain.shape[0]
         c_all = (forces @ t.hold_input).view(np.complex128)  # (J, k): increments per hold

@@ -3,7 +3,9 @@
 Physics per block of ``SimConfig.block_duration_s`` (see :mod:`.integrator`):
 
 1. The drive (:mod:`.drive`) turns the commanded speed into the achieved speed over the
-   block (linear in time within it); with a weak drive, flutter can hold it back.
+   block (linear in time within it; blocks are also split at the profile's segment
+   boundaries, so a strong drive reproduces the piecewise-linear command exactly); with
+   a weak drive, flutter can hold it back.
 2. The block is integrated at one constant speed: the mid-block achieved speed, rounded
    to ``speed_resolution_rpm`` while the speed changes (exact when it does not), with
    the cutting traction of a ``cut`` segment added to the outer edge. The modal basis
@@ -11,10 +13,13 @@ Physics per block of ``SimConfig.block_duration_s`` (see :mod:`.integrator`):
    state x = [q, q'] carries over exactly (projected on the new kept modes).
 3. Forces: band-limited white-noise point forces at fixed points (turbulence), plus a
    cutting point force during cuts (:mod:`.excitation`).
-4. Saturating nonlinearity: every eigenmode j gets an extra damping beta |a_j|^2, with
-   a_j its peak rim displacement at the block start, so its growth rate becomes
-   sigma_j - beta |a_j|^2 and an unstable mode settles on a limit cycle at
-   a* = sqrt(sigma_j / beta) (Landau). beta = 1 / saturation_amplitude_m^2 per second.
+4. Saturating nonlinearity: every eigenmode j gets an amplitude-dependent damping
+   beta |a_j|^2, a_j its peak rim displacement, so its growth rate becomes
+   sigma_j - beta |a_j|^2 (the Landau equation) and an unstable mode settles on a limit
+   cycle at a* = sqrt(sigma_j / beta); beta = 1 / saturation_amplitude_m^2 per second.
+   Per block it is applied as the constant extra decay that makes the free Landau
+   equation end the block exactly (:func:`landau_decay_1_s`), starting from the block
+   start's amplitudes: exact on the limit cycle and stable for any block length.
 5. Readout at every probe: the disk's lateral displacement w = phi(r_p, theta_p) . q,
    plus 1x runout (using the rotor angle integrated from the smooth achieved speed),
    white noise, clipping to +-probe_range_m, and scripted faults (:mod:`.probes`).
@@ -75,6 +80,8 @@ class RunLog:
     truth_events : list of dict
         Events observed in the dynamics: lock-in engaged / released, as
         ``{t_s, expected_state, speed_rpm, note}``.
+    lock_changes : list of (float, str)
+        (time s, "engaged" or "released") of the drive's lock.
     eigen_solves : int
         Eigen-decompositions computed during the run (cache misses).
     dropped_modes : int
@@ -84,22 +91,42 @@ class RunLog:
     block_start_s: list[float] = field(default_factory=list)
     block_speed_rpm: list[float] = field(default_factory=list)
     truth_events: list[dict[str, Any]] = field(default_factory=list)
+    lock_changes: list[tuple[float, str]] = field(default_factory=list)
     eigen_solves: int = 0
     dropped_modes: int = 0
 
     def locked_intervals_s(self) -> list[tuple[float, float]]:
-        """(start, end) times during which the drive was locked."""
+        """(start, end) times (s) during which the drive was locked."""
         out: list[tuple[float, float]] = []
         start: float | None = None
-        for ev in self.truth_events:
-            if ev["note"].startswith("lock-in engaged"):
-                start = ev["t_s"]
-            elif ev["note"].startswith("lock-in released") and start is not None:
-                out.append((start, ev["t_s"]))
+        for t, change in self.lock_changes:
+            if change == "engaged":
+                start = t
+            elif start is not None:
+                out.append((start, t))
                 start = None
         if start is not None:
             out.append((start, self.block_start_s[-1] if self.block_start_s else start))
         return out
+
+
+def landau_decay_1_s(
+    sigma_1_s: FloatArray, amplitude_m: FloatArray, beta: float, duration_s: float
+) -> FloatArray:
+    """Extra decay rate (1/s) that makes a block end where the Landau equation would.
+
+    For da/dt = (sigma - beta a^2) a, u = 1/a^2 obeys u' = 2 beta - 2 sigma u exactly, so
+    a(T)^2 = a0^2 e^(2 sigma T) / (1 + beta a0^2 g),  g = (e^(2 sigma T) - 1) / sigma
+    (g -> 2T as sigma -> 0). The linear integrator already applies e^(sigma T); the extra
+    uniform decay d = ln(1 + beta a0^2 g) / (2T) completes it. For small T it is beta a0^2;
+    on the limit cycle a0 = sqrt(sigma / beta) it is exactly sigma; for any block length it
+    never overshoots (no numerical instability of the amplitude).
+    """
+    two_t = 2.0 * duration_s
+    x = sigma_1_s * two_t
+    small = np.abs(x) < 1e-8
+    g = np.where(small, two_t * (1 + x / 2), np.expm1(x) / np.where(small, 1.0, sigma_1_s))
+    return np.log1p(beta * amplitude_m * amplitude_m * g) / two_t
 
 
 class Simulator:
@@ -161,6 +188,7 @@ class Simulator:
         self._rim_shapes = rim_matrix(self.system)
         self._max_freq_hz = min(cfg.mode_cutoff_hz, cfg.sample_rate_hz / 2)
         self._cache: OrderedDict[tuple[float, float], ModalBasis] = OrderedDict()
+        self._propagators: dict[int, BlockPropagator] = {}
         self.last_run = RunLog()
 
     # -- modal bases -----------------------------------------------------------------------
@@ -180,8 +208,19 @@ class Simulator:
                 best = trial
         self._cache[key] = best
         if len(self._cache) > self.config.eigen_cache_size:
-            self._cache.popitem(last=False)
+            _, old = self._cache.popitem(last=False)
+            self._propagators.pop(id(old), None)
         return best
+
+    def _propagator(self, basis: ModalBasis) -> BlockPropagator:
+        """The block propagator of a cached basis (built once)."""
+        prop = self._propagators.get(id(basis))
+        if prop is None or prop.basis is not basis:
+            cfg = self.config
+            hold = cfg.force_hold_samples
+            prop = BlockPropagator(basis, 1.0 / cfg.sample_rate_hz, hold, cfg.block_samples // hold)
+            self._propagators[id(basis)] = prop
+        return prop
 
     def _solve(self, speed_rpm: float, traction_pa: float) -> ModalBasis:
         self.last_run.eigen_solves += 1
@@ -209,7 +248,13 @@ class Simulator:
         with the same stamp; frames of one instant in probe order). Every probe frame has
         ``samples_per_frame`` samples except possibly the last. Speed samples are taken at
         k / speed_rate_hz for times before the profile's end. ``last_run`` is reset at the
-        start and filled as the generator is consumed.
+        start and filled as the generator is consumed (one run at a time per Simulator;
+        the eigen-decomposition cache is kept across runs).
+
+        Parameters
+        ----------
+        profile : SpeedProfile or str
+            The commanded speed (profile-language text is parsed).
         """
         if isinstance(profile, str):
             profile = parse_profile(profile)
@@ -261,9 +306,13 @@ class Simulator:
             cfg.drive_catch_up_rpm_s,
         )
 
-        starts = np.arange(0, total, block)
-        ends = np.minimum(starts + block, total)
-        command = profile.speed_rpm(np.concatenate([starts, [total]]) * dt).tolist()
+        # blocks on a regular grid, also split at every segment boundary so that a block
+        # never mixes segments (speed linear, traction and cutting constant within it)
+        edges = np.round(profile.boundaries_s[1:-1] * fs).astype(np.int64)
+        starts = np.unique(np.concatenate([np.arange(0, total, block), edges]))
+        starts = starts[(starts >= 0) & (starts < total)]
+        ends = np.append(starts[1:], total)
+        command = profile.speed_rpm(np.append(starts, total) * dt).tolist()
         mids = 0.5 * (starts + ends) * dt
         tractions = profile.traction_pa(mids).tolist()
         cutting = profile.cutting(mids).tolist()
@@ -295,8 +344,8 @@ class Simulator:
                 for i, p in enumerate(self.probes)
             ]
 
-        for ib, g0 in enumerate(starts.tolist()):
-            n = min(block, total - g0)
+        for ib, (g0, g1) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+            n = g1 - g0
             t0, t1 = g0 * dt, (g0 + n) * dt
             amps = basis.amplitudes_m(z) if basis is not None else z.real
             # 1. drive
@@ -306,6 +355,7 @@ class Simulator:
             log.block_start_s.append(t0)
             log.block_speed_rpm.append(s0)
             if step.change is not None:
+                log.lock_changes.append((t0, step.change))
                 log.truth_events.append(self._lock_event(step.change, t0, s0, amp, any_unstable))
             j_hi = min(math.ceil((g0 + n) * speed_rate / fs) - 1, last_speed)
             if j_hi >= next_speed:
@@ -325,7 +375,7 @@ class Simulator:
                     else new_basis.from_state(basis.to_state(z))
                 )
                 basis, key = new_basis, new_key
-                prop = BlockPropagator(basis, dt, hold, block // hold)
+                prop = self._propagator(basis)
                 unstable = basis.eigenvalues.real > 0
                 any_unstable = bool(unstable.any())
                 log.dropped_modes = max(log.dropped_modes, basis.dropped)
@@ -335,7 +385,7 @@ class Simulator:
             u = forces.take(-(-n // hold), rms_cut if cutting[ib] else rms_idle)
             decay = None
             if beta > 0:
-                decay = beta * amps * amps
+                decay = landau_decay_1_s(basis.eigenvalues.real, amps, beta, n * dt)
                 decay[decay < NONLINEAR_MIN_RATE_1_S] = 0.0
                 if not decay.any():
                     decay = None

@@ -1,0 +1,110 @@
+"""Simulated seconds per wall-clock second of the simulated saw (no ROS, no bag writing).
+
+Default: the default disk, its four default probes at 20 kHz, the ``runup-through-zone``
+scenario (about 27 simulated seconds), the default SimConfig. The map computation and the
+disk assembly are excluded (done once, before timing); the eigen-decompositions are
+included (a fresh Simulator has an empty cache), and reported separately.
+
+    PYTHONPATH=. python benchmarks/bench_sim.py [--scenario NAME] [--rate HZ]
+        [--speed-resolution RPM] [--block S] [--repeat N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+from disk_flutter_ros.sim import SCENARIOS, ProbeFrameData, SimConfig, Simulator, build_scenario
+from disk_flutter_ros.solver.analysis import compute_map
+from disk_flutter_ros.solver.diskfile import load_disk
+from disk_flutter_ros.solver.system import assemble
+
+
+def _time_eigen_solves(sim: Simulator) -> list[float]:
+    """Wrap the simulator's eigen solve to accumulate its wall time (s) in the result."""
+    total = [0.0]
+    solve = sim._solve
+
+    def timed(speed_rpm: float, traction_pa: float) -> Any:
+        t = time.perf_counter()
+        try:
+            return solve(speed_rpm, traction_pa)
+        finally:
+            total[0] += time.perf_counter() - t
+
+    sim._solve = timed  # type: ignore[method-assign]
+    return total
+
+
+def run_benchmark(
+    scenario: str = "runup-through-zone",
+    sample_rate_hz: float = 20_000.0,
+    speed_resolution_rpm: float | None = None,
+    block_duration_s: float | None = None,
+    repeat: int = 1,
+) -> dict[str, Any]:
+    """Time ``repeat`` fresh runs of ``scenario``; return the best one's figures."""
+    model = load_disk()
+    fmap = compute_map(model)
+    system = assemble(model)
+    sc = build_scenario(scenario, fmap)
+    changes: dict[str, Any] = {"sample_rate_hz": sample_rate_hz}
+    if speed_resolution_rpm is not None:
+        changes["speed_resolution_rpm"] = speed_resolution_rpm
+    if block_duration_s is not None:
+        changes["block_duration_s"] = block_duration_s
+    cfg = sc.sim_config(SimConfig(**changes))
+    best: dict[str, Any] | None = None
+    for _ in range(repeat):
+        sim = Simulator(model, config=cfg, seed=1, system=system)
+        eig_s = _time_eigen_solves(sim)
+        samples = 0
+        t0 = time.perf_counter()
+        for ev in sim.run(sc.profile):
+            if isinstance(ev, ProbeFrameData):
+                samples += ev.samples_m.size
+        wall = time.perf_counter() - t0
+        figures = {
+            "scenario": scenario,
+            "simulated_s": sc.profile.duration_s,
+            "wall_s": wall,
+            "speedup": sc.profile.duration_s / wall,
+            "eigen_solves": sim.last_run.eigen_solves,
+            "eigen_s": eig_s[0],
+            "speedup_without_eigen": sc.profile.duration_s / max(wall - eig_s[0], 1e-9),
+            "probes": len(sim.probes),
+            "sample_rate_hz": cfg.sample_rate_hz,
+            "samples": samples,
+            "block_duration_s": cfg.block_duration_s,
+            "speed_resolution_rpm": cfg.speed_resolution_rpm,
+        }
+        if best is None or figures["wall_s"] < best["wall_s"]:
+            best = figures
+    assert best is not None
+    return best
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--scenario", default="runup-through-zone", choices=sorted(SCENARIOS))
+    ap.add_argument("--rate", type=float, default=20_000.0, help="probe sample rate, Hz")
+    ap.add_argument("--speed-resolution", type=float, default=None, help="rpm (default: config)")
+    ap.add_argument("--block", type=float, default=None, help="block duration, s")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    f = run_benchmark(args.scenario, args.rate, args.speed_resolution, args.block, args.repeat)
+    print(
+        f"sim {f['scenario']}: {f['simulated_s']:.1f} simulated s in {f['wall_s']:.2f} wall s "
+        f"= {f['speedup']:.1f}x real time ({f['probes']} probes at {f['sample_rate_hz']:g} Hz, "
+        f"{f['samples']} samples, block {f['block_duration_s'] * 1e3:g} ms, speed resolution "
+        f"{f['speed_resolution_rpm']:g} rpm)"
+    )
+    print(
+        f"  eigen-decompositions: {f['eigen_solves']} in {f['eigen_s']:.2f} s; "
+        f"without them {f['speedup_without_eigen']:.1f}x real time"
+    )
+
+
+if __name__ == "__main__":
+    main()
