@@ -82,24 +82,32 @@ class LockInDetector:
             self._dominant.clear()
         self._dominant.append(stamp_ns, freq_hz)
 
-    def _zone_for(self, freq_hz: float) -> Zone | None:
+    def _zone_for(self, freq_hz: float, speed_rpm: float) -> Zone | None:
+        """The zone whose frequency band matches ``freq_hz``, nearest to ``speed_rpm``."""
         best: tuple[float, Zone] | None = None
         for z in self._zones:
             # Distance to the band of frequencies the zone's eigenvalue takes across it.
             fs = [f for f in (z.start_frequency_hz, z.frequency_hz, z.end_frequency_hz) if f == f]
             lo, hi = min(fs), max(fs)
-            d = max(lo - freq_hz, freq_hz - hi, 0.0)
-            if d <= self._cfg.match_tolerance(z.frequency_hz) and (best is None or d < best[0]):
-                best = (d, z)
+            if max(lo - freq_hz, freq_hz - hi, 0.0) > self._cfg.match_tolerance(z.frequency_hz):
+                continue
+            away = max(z.start_rpm - speed_rpm, speed_rpm - z.end_rpm, 0.0)
+            if best is None or away < best[0]:
+                best = (away, z)
         return None if best is None else best[1]
 
-    def evaluate(self, speed_stamps_ns: np.ndarray, speed_rpm: np.ndarray) -> LockIn:
+    def evaluate(
+        self, speed_stamps_ns: np.ndarray, speed_rpm: np.ndarray, strong: bool = False
+    ) -> LockIn:
         """Judge lock-in at the newest dominant sample.
 
         Parameters
         ----------
         speed_stamps_ns, speed_rpm : ndarray
-            Recent speed samples (ns, rpm), at least the lock-in window.
+            Recent speed samples (ns, rpm), at least two lock-in windows.
+        strong : bool
+            The dominant vibration is large (at least ``resonance_amplitude_m``): only
+            then does a speed held inside the zone count as locked in.
         """
         last = self._dominant.last()
         if last is None:
@@ -121,12 +129,25 @@ class LockInDetector:
         if enough and bool(np.all(np.isfinite(f))):
             spread = float(f.max() - f.min())
             f_med = float(np.median(f))
-            zone = self._zone_for(f_med)
+            speed_now = float(speeds[-1]) if speeds.size else math.nan
+            zone = self._zone_for(f_med, speed_now)
+            # Locked in: the speed changed but the vibration stayed on the zone's frequency,
+            # or the speed has not got out of the zone for the whole window (the drive
+            # cannot pull the saw through).
+            # "Stuck" looks back two windows: a saw entering a zone is FLUTTER first.
+            long_ago = speed_stamps_ns <= t_end - 2 * self._window_ns + self._window_ns // 10
+            recent2 = speed_stamps_ns >= t_end - 2 * self._window_ns
+            held = speed_rpm[recent2]
+            stuck = (
+                strong
+                and zone is not None
+                and bool(np.any(long_ago))
+                and held.size > 0
+                and bool(np.all((held >= zone.start_rpm) & (held <= zone.end_rpm)))
+            )
+            moved = math.isfinite(change) and change >= self._cfg.lockin_min_speed_change_rpm
             entry = (
-                zone is not None
-                and spread <= self._cfg.lockin_max_spread_hz
-                and math.isfinite(change)
-                and change >= self._cfg.lockin_min_speed_change_rpm
+                zone is not None and spread <= self._cfg.lockin_max_spread_hz and (moved or stuck)
             )
         if entry and zone is not None:
             self._locked = (f_med, zone)

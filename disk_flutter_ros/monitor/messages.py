@@ -124,9 +124,13 @@ def compose(s: Situation) -> str:
         zone = f" (frequency of zone {zone_label(s.lockin.zone)})" if s.lockin.zone else ""
         return (
             f"LOCKED-IN FLUTTER at {s.lockin.freq_hz:.1f} Hz{zone} at {_rpm(s.speed_rpm)}: "
-            f"the speed changed by {s.lockin.speed_change_rpm:.0f} rpm and the vibration "
-            f"stayed. Stop feeding, then {action(s.recommendation)}; stop the saw if it "
-            "persists."
+            f"the vibration stays on the zone's frequency "
+            + (
+                f"although the speed changed by {s.lockin.speed_change_rpm:.0f} rpm"
+                if s.lockin.speed_change_rpm >= 1.0
+                else "and the speed does not get out of the zone"
+            )
+            + f". Stop feeding, then {action(s.recommendation)}; stop the saw if it persists."
         )
     if st is State.FLUTTER:
         c, v = s.zone_component, s.vibration

@@ -383,8 +383,9 @@ class Monitor:
             t_data = max(s.end_stamp_ns for s in spectra.values())
             self._lockin.add(t_data, vibration.freq_hz if vibration is not None else math.nan)
             w_ns = round(cfg.lockin_window_s * NS_PER_S)
-            st, sv = self._speed.since(t_data - w_ns)
-            lockin = self._lockin.evaluate(st, sv)
+            st, sv = self._speed.since(t_data - 2 * w_ns)
+            strong = vibration is not None and vibration.amplitude_m >= cfg.resonance_amplitude_m
+            lockin = self._lockin.evaluate(st, sv, strong)
         else:
             lockin = NOT_LOCKED
         shown = None

@@ -342,18 +342,19 @@ def lock_in(
     )
 
 
-def sensor_fault(fm: FlutterMap, fault_probe_id: str = "p1", hold_s: float = 12.0) -> Scenario:
+def sensor_fault(fm: FlutterMap, fault_probe_id: str = "p1", hold_s: float = 28.0) -> Scenario:
     """A stable hold during which one probe fails three ways and recovers.
 
-    The faults: NaN burst 3.0-3.5 s, saturation 5.0-6.0 s, flat line 7.0-8.5 s (scaled
-    with ``hold_s`` / 12).
+    The faults: NaN burst 6.0-6.5 s, saturation 12.5-13.5 s, flat line 19.5-21 s (scaled
+    with ``hold_s`` / 28). Six seconds of good data separate them: the monitor holds a
+    fault for ``fault_hold_s`` and de-escalates only after ``min_dwell_s`` clear.
     """
     base = steady_stable(fm, hold_s=hold_s)
-    k = hold_s / 12.0
+    k = hold_s / 28.0
     faults = (
-        ProbeFault(fault_probe_id, "nan", 3.0 * k, 0.5 * k),
-        ProbeFault(fault_probe_id, "saturate", 5.0 * k, 1.0 * k),
-        ProbeFault(fault_probe_id, "flat", 7.0 * k, 1.5 * k),
+        ProbeFault(fault_probe_id, "nan", 6.0 * k, 0.5 * k),
+        ProbeFault(fault_probe_id, "saturate", 12.5 * k, 1.0 * k),
+        ProbeFault(fault_probe_id, "flat", 19.5 * k, 1.5 * k),
     )
     for i, f in enumerate(faults):
         f.validate(f"probe_faults[{i}]")
