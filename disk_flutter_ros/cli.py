@@ -175,6 +175,88 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _map_for(args: argparse.Namespace, model: Any) -> Any:
+    """The flutter map: --map FILE (checked against the disk) or computed for ``model``."""
+    from .errors import MapError
+    from .solver.analysis import compute_map
+    from .solver.flutter_map import FlutterMap
+
+    if getattr(args, "map", None):
+        fmap = FlutterMap.load(args.map)
+        if fmap.model != model:
+            raise MapError(f"{args.map}: made for another disk than the one given")
+        return fmap
+    return compute_map(model)
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .sim import SimConfig, Simulator, build_scenario, load_profile, parse_profile
+
+    model = load_model(args)
+    fmap = _map_for(args, model)
+    if args.profile or args.profile_file:
+        profile = parse_profile(args.profile) if args.profile else load_profile(args.profile_file)
+        scenario = None
+        base = SimConfig()
+    else:
+        scenario = build_scenario(args.scenario, fmap)
+        profile = scenario.profile
+        base = scenario.sim_config(SimConfig())
+    start_ns = 0
+    if args.ros:
+        from .ros.sim_publisher import clock_now_ns
+
+        start_ns = clock_now_ns()
+    over: dict[str, Any] = {"start_ns": start_ns}
+    if args.sample_rate_hz is not None:
+        over["sample_rate_hz"] = args.sample_rate_hz
+    config = dataclasses.replace(base, **over)
+    sim = Simulator(model, config=config, seed=args.seed)
+    name = scenario.name if scenario is not None else "profile"
+    sys.stderr.write(
+        f"disk-flutter sim: {name}: {profile.to_text()} ({profile.duration_s:.1f} s)\n"
+    )
+    events = sim.run(profile)
+    if args.ros:
+        from .ros.sim_publisher import publish_live
+
+        counts = publish_live(
+            events, start_ns, args.saw_id, args.namespace, args.speedup, args.ros_args
+        )
+    else:
+        from .simbag import write_sim_bag
+
+        def metadata() -> dict[str, Any]:
+            truth = (
+                scenario.ground_truth(sim.last_run)
+                if scenario is not None
+                else {"profile": profile.to_text()}
+            )
+            return {
+                "disk_model": model.to_dict(),
+                "scenario": name,
+                "sim_config": config.to_dict(),
+                "seed": args.seed,
+                "ground_truth": truth,
+            }
+
+        t0 = time.perf_counter()
+        counts = write_sim_bag(
+            args.out, events, args.namespace, args.saw_id, metadata, overwrite=args.force
+        )
+        wall = time.perf_counter() - t0
+        sys.stderr.write(
+            f"disk-flutter sim: wrote {args.out}: {sum(counts.values())} messages, "
+            f"{profile.duration_s / max(wall, 1e-9):.0f}x real time\n"
+        )
+    if args.json:
+        json.dump({"scenario": name, "message_counts": counts}, sys.stdout)
+        sys.stdout.write("\n")
+    return 0
+
+
 def cmd_monitor(args: argparse.Namespace) -> int:
     from .ros.node import run
 
@@ -202,6 +284,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rpm", type=float, required=True, metavar="X", help="speed (rpm)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser("sim", help="the simulated saw: live on ROS topics or into a bag")
+    _add_disk_flags(p)
+    p.add_argument("--map", metavar="MAP_JSON", help="flutter map of the disk (else computed)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument(
+        "--scenario",
+        default="runup-through-zone",
+        choices=["runup-through-zone", "steady-stable", "lock-in", "sensor-fault", "critical-pass"],
+        help="a named scenario placed on the disk's own map (default: %(default)s)",
+    )
+    src.add_argument(
+        "--profile",
+        metavar="TEXT",
+        help="speed profile, e.g. 'hold 1500 2s; ramp 1500 2600 10s; cut 3s -2e6'",
+    )
+    src.add_argument("--profile-file", metavar="FILE", help="speed profile file")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same bytes)")
+    p.add_argument("--sample-rate-hz", type=float, metavar="R", help="probe sampling rate")
+    out = p.add_mutually_exclusive_group(required=True)
+    out.add_argument("--ros", action="store_true", help="publish live on the saw's topics")
+    out.add_argument("--out", metavar="BAG", help="write a rosbag2 MCAP bag (x.mcap or a dir)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing bag")
+    p.add_argument("--speedup", type=float, default=1.0, help="live pace (x real time)")
+    p.add_argument("--namespace", default="/saw1", help="the saw's namespace")
+    p.add_argument("--saw-id", default="saw1")
+    p.add_argument("--json", action="store_true", help="print message counts as JSON")
+    p.set_defaults(func=cmd_sim, takes_ros_args=True)
 
     p = sub.add_parser(
         "monitor",

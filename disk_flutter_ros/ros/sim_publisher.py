@@ -1,0 +1,83 @@
+"""The simulated saw on live ROS topics (``disk-flutter sim --ros``).
+
+Publishes the simulator's speed samples (disk_flutter_msgs/SpindleSpeed) and probe frames
+(disk_flutter_msgs/ProbeFrame) on the saw's topics, paced in real time or ``speedup``
+times faster, and /clock with the data time so a monitor with use_sim_time follows it.
+Stamps are the data time: the node clock at start plus the simulated time.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+
+import rclpy
+from disk_flutter_msgs.msg import ProbeFrame, SpindleSpeed
+from rclpy.executors import ExternalShutdownException
+from rosgraph_msgs.msg import Clock
+
+from ..sim import ProbeFrameData, SimEvent, SpeedSample
+from ..vocabulary import CLOCK_TOPIC, DEFAULT_NAMESPACE, PROBE_TOPIC, SIM_NODE_NAME, SPEED_TOPIC
+from . import convert, qos
+
+
+def publish_live(
+    events: Iterable[SimEvent],
+    start_ns: int,
+    saw_id: str,
+    namespace: str = DEFAULT_NAMESPACE,
+    speedup: float = 1.0,
+    ros_args: list[str] | None = None,
+    on_publish: object = None,
+) -> dict[str, int]:
+    """Publish ``events`` (stamped from ``start_ns``) paced at ``speedup`` x real time.
+
+    Returns the number of messages published per topic. Stops cleanly on SIGINT/SIGTERM.
+    """
+    rclpy.init(args=["disk-flutter-sim", *(ros_args or [])])
+    node = rclpy.create_node(SIM_NODE_NAME, namespace=namespace)
+    pub_speed = node.create_publisher(SpindleSpeed, SPEED_TOPIC, qos.SENSOR)
+    pub_probe = node.create_publisher(ProbeFrame, PROBE_TOPIC, qos.PROBES)
+    pub_clock = node.create_publisher(Clock, CLOCK_TOPIC, qos.CLOCK)
+    counts = {SPEED_TOPIC: 0, PROBE_TOPIC: 0, CLOCK_TOPIC: 0}
+    wall0 = time.monotonic()
+    try:
+        for ev in events:
+            due = wall0 + (ev.stamp_ns - start_ns) / 1e9 / speedup
+            while True:
+                lag = due - time.monotonic()
+                if lag <= 0:
+                    break
+                time.sleep(min(lag, 0.05))
+            if not rclpy.ok():
+                break
+            if isinstance(ev, SpeedSample):
+                pub_clock.publish(Clock(clock=convert.to_time(ev.stamp_ns)))
+                pub_speed.publish(convert.speed_msg(ev.stamp_ns, saw_id, ev.speed_rpm))
+                counts[SPEED_TOPIC] += 1
+                counts[CLOCK_TOPIC] += 1
+            elif isinstance(ev, ProbeFrameData):
+                pub_probe.publish(
+                    convert.probe_msg(
+                        ev.stamp_ns,
+                        ev.probe_id,
+                        ev.sample_rate_hz,
+                        ev.radius_m,
+                        ev.angle_rad,
+                        ev.samples_m,
+                    )
+                )
+                counts[PROBE_TOPIC] += 1
+            if callable(on_publish):
+                on_publish(ev)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return counts
+
+
+def clock_now_ns() -> int:
+    """Wall-clock start stamp for a live run (the edge of the system: data time origin)."""
+    return time.time_ns()
