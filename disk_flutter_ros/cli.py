@@ -213,7 +213,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if args.sample_rate_hz is not None:
         over["sample_rate_hz"] = args.sample_rate_hz
     config = dataclasses.replace(base, **over)
-    sim = Simulator(model, config=config, seed=args.seed)
+    probes = None
+    if args.probes is not None:
+        from .sim import default_probes
+
+        probes = default_probes(model)[: max(args.probes, 1)]
+    sim = Simulator(model, probes=probes, config=config, seed=args.seed)
     name = scenario.name if scenario is not None else "profile"
     sys.stderr.write(
         f"disk-flutter sim: {name}: {profile.to_text()} ({profile.duration_s:.1f} s)\n"
@@ -255,6 +260,77 @@ def cmd_sim(args: argparse.Namespace) -> int:
         json.dump({"scenario": name, "message_counts": counts}, sys.stdout)
         sys.stdout.write("\n")
     return 0
+
+
+def replay_map(args: argparse.Namespace, bag: str) -> tuple[Any, str]:
+    """The map for a replay: --map, --disk, the disk model in the bag, else the default."""
+    from .bag import PROJECT_METADATA, read_metadata
+    from .solver.analysis import compute_map
+    from .solver.diskfile import load_disk
+    from .solver.flutter_map import FlutterMap
+    from .solver.model import DiskModel
+
+    if args.map:
+        return FlutterMap.load(args.map), f"map file {args.map}"
+    if args.disk:
+        return compute_map(load_disk(args.disk)), f"disk file {args.disk}"
+    try:
+        record = read_metadata(bag).get(PROJECT_METADATA, {})
+    except DiskFlutterError:
+        record = {}
+    if "disk_model" in record:
+        model = DiskModel.from_dict(json.loads(record["disk_model"]))
+        return compute_map(model), "disk model recorded in the bag"
+    return compute_map(load_disk()), "embedded default disk"
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    if args.republish:
+        from .ros.republish import republish
+
+        counts = republish(args.bags, args.speedup, args.ros_args)
+        if args.json:
+            json.dump({"message_counts": counts}, sys.stdout)
+            sys.stdout.write("\n")
+        return 0
+    from .replay import replay
+    from .replay.report import write_report
+
+    fmap, source = replay_map(args, args.bags[0])
+    t0 = time.perf_counter()
+    result = replay(args.bags, fmap, map_source=source)
+    wall = time.perf_counter() - t0
+    if args.report:
+        page = write_report(result, fmap, args.report)
+        sys.stderr.write(f"report written to {page}\n")
+    if args.json:
+        d = result.to_dict()
+        d["replay_wall_s"] = wall
+        json.dump(d, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        speed = result.duration_s / max(wall, 1e-9)
+        sys.stdout.write(
+            f"replayed {result.duration_s:.1f} s of bag time in {wall:.2f} s ({speed:.0f}x)"
+            f" on the map of the {source}\n"
+        )
+        for e in result.events:
+            rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:8.1f} rpm"
+            sys.stdout.write(f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {e['message']}\n")
+        for z in result.zones_entered:
+            sys.stdout.write(f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
+                             f"(worst state {z['max_state']})\n")
+        for c in result.errors:
+            sys.stdout.write(f"  error: {c}\n")
+        for topic, c in sorted(result.message_counts.items()):
+            sys.stdout.write(f"  {topic}: {c['analysed']} of {c['present']} messages analysed\n")
+    return 1 if result.errors else 0
+
+
+def cmd_dashboard(args: argparse.Namespace) -> int:
+    from .dashboard import run
+
+    return int(run(args))
 
 
 def cmd_monitor(args: argparse.Namespace) -> int:
@@ -303,6 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--profile-file", metavar="FILE", help="speed profile file")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same bytes)")
     p.add_argument("--sample-rate-hz", type=float, metavar="R", help="probe sampling rate")
+    p.add_argument("--probes", type=int, metavar="N", help="use the first N default probes")
     out = p.add_mutually_exclusive_group(required=True)
     out.add_argument("--ros", action="store_true", help="publish live on the saw's topics")
     out.add_argument("--out", metavar="BAG", help="write a rosbag2 MCAP bag (x.mcap or a dir)")
@@ -312,6 +389,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--saw-id", default="saw1")
     p.add_argument("--json", action="store_true", help="print message counts as JSON")
     p.set_defaults(func=cmd_sim, takes_ros_args=True)
+
+    p = sub.add_parser("replay", help="analyse recorded bags with the live monitor")
+    p.add_argument("bags", nargs="+", metavar="BAG")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--map", metavar="MAP_JSON", help="flutter map to use")
+    g.add_argument("--disk", metavar="FILE", help="disk file to compute the map of")
+    p.add_argument("--report", metavar="DIR", help="write an HTML report with figures")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--republish", action="store_true",
+                   help="play the bag onto the live topics with /clock instead")
+    p.add_argument("--speedup", type=float, default=1.0, help="republish pace (x real time)")
+    p.set_defaults(func=cmd_replay, takes_ros_args=True)
+
+    p = sub.add_parser(
+        "dashboard",
+        help="operator dashboard: a local web page of the saws' flutter state",
+        description="Live state, speeds, reason, Campbell diagram and history of one or more "
+        "saws; ROS arguments after --ros-args.",
+    )
+    from .dashboard.app import add_arguments
+
+    add_arguments(p)
+    p.set_defaults(func=cmd_dashboard, takes_ros_args=True)
 
     p = sub.add_parser(
         "monitor",

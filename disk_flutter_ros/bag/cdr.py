@@ -7,6 +7,12 @@ header; a string is a uint32 length (with the NUL) + UTF-8 bytes + NUL; a sequen
 uint32 count + the elements (the elements' alignment is applied only if there is at least
 one, as Fast CDR does); a fixed array has no count. Padding is written as zeros.
 
+The output is the serialized data exactly as a publisher sends it (and a recorder stores
+it). ``rclpy.serialization.serialize_message`` returns the same bytes, except that its
+padding bytes are left uninitialized and its buffer is sized by Fast DDS's size *estimate*,
+which for some types (fixed-size ones, empty sequences of 8-byte elements) adds a few
+trailing bytes after the data; decoders ignore them.
+
 Decoded messages are instances of small generated classes (attribute access, ``__eq__``,
 ``to_dict()``, the .msg constants as class attributes, ``_type`` = ``pkg/msg/Type``).
 Numeric arrays decode to read-only numpy arrays that share the bag's buffer (no per-element
@@ -22,7 +28,7 @@ from __future__ import annotations
 import keyword
 import struct
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, SupportsIndex
 
 import numpy as np
 
@@ -96,13 +102,13 @@ def _make_class(spec: MsgSpec) -> type[Message]:
         ns["__init__"] = local["__init__"]
     else:  # pragma: no cover - ROS field names are never Python keywords in practice
 
-        def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
+        def _init(self: Any, *args: Any, **kwargs: Any) -> None:
             for n, v in zip(names, args, strict=False):
                 setattr(self, n, v)
             for n in names[len(args) :]:
                 setattr(self, n, kwargs.get(n))
 
-        ns["__init__"] = __init__
+        ns["__init__"] = _init
     for c in spec.constants:
         if c.name not in names:
             ns[c.name] = c.value
@@ -200,7 +206,7 @@ class Codec:
             return dec_empty
 
         def dec(buf: memoryview, pos: int) -> tuple[Any, int]:
-            vals = []
+            vals: list[Any] = []
             append = vals.append
             for op in ops:
                 v, pos = op(buf, pos)
@@ -369,7 +375,9 @@ class Codec:
             if value is None:
                 value = []
             if isinstance(value, str | bytes | Mapping) or not hasattr(value, "__len__"):
-                raise SerializationError(f"{where}: expected a sequence, got {type(value).__name__}")
+                raise SerializationError(
+                    f"{where}: expected a sequence, got {type(value).__name__}"
+                )
             check_len(len(value))
             if fixed is None:
                 out.extend(_ZEROS[-len(out) & 3])
@@ -421,9 +429,8 @@ class Codec:
             elif code in "bBhHiIqQ":
                 if isinstance(value, float) or not isinstance(value, int | np.integer):
                     raise SerializationError(f"{where}: expected an integer, got {value!r}")
-            elif code in "fd":
-                if not isinstance(value, int | float | np.integer | np.floating):
-                    raise SerializationError(f"{where}: expected a number, got {value!r}")
+            elif code in "fd" and not isinstance(value, int | float | np.integer | np.floating):
+                raise SerializationError(f"{where}: expected a number, got {value!r}")
             if m:
                 out.extend(_ZEROS[-(len(out) - 4) & m])
             try:
@@ -451,6 +458,8 @@ def _to_array(where: str, value: Any, dt: np.dtype[Any], as_int: bool) -> np.nda
             raise SerializationError(f"{where}: expected a 1-d array, got shape {src.shape}")
     if src.size == 0:
         return np.empty(0, dt)
+    if src.dtype == np.dtype("S1") and dt.itemsize == 1:  # rclpy's byte[]: one-byte bytes
+        src = src.view(np.uint8)
     if as_int:
         if src.dtype.kind not in "iub":
             raise SerializationError(f"{where}: expected integers, got {src.dtype} values")
@@ -476,12 +485,12 @@ class _MaskingBuffer(bytearray):
         super().extend(b)
         self.mask += b"\x00" * len(b)
 
-    def __iadd__(self, other: Any) -> _MaskingBuffer:  # type: ignore[override, misc]
+    def __iadd__(self, other: Any) -> _MaskingBuffer:  # type: ignore[misc]
         b = bytes(other)
         super().extend(b)
         self.mask += b"\x01" * len(b)
         return self
 
-    def append(self, item: int) -> None:
+    def append(self, item: SupportsIndex) -> None:
         super().append(item)
         self.mask.append(1)

@@ -39,6 +39,10 @@ class BagNotFoundError(BagError, FileNotFoundError):
     """The bag file or directory does not exist (or a directory holds no .mcap file)."""
 
 
+class BagExistsError(BagError, FileExistsError):
+    """The output bag exists already (overwrite=True replaces a bare .mcap file)."""
+
+
 class BagFormatError(BagError, ValueError):
     """The file is not an MCAP file of the ros2 profile, or a record is malformed."""
 

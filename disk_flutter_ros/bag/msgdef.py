@@ -178,8 +178,9 @@ def _parse_value(ftype: FieldType, text: str, where: str) -> object:
             if not isinstance(items, list | tuple):
                 raise ValueError(text)
             scalar = FieldType(ftype.base)
-            return [_parse_value(scalar, repr(x) if not isinstance(x, str) else x, where)
-                    for x in items]
+            return [
+                _parse_value(scalar, repr(x) if not isinstance(x, str) else x, where) for x in items
+            ]
         if ftype.is_string:
             if len(text) >= 2 and text[0] == text[-1] and text[0] in "\"'":
                 return ast.literal_eval(text)
@@ -258,4 +259,6 @@ def split_definition(root_type: str, full_text: str) -> dict[str, str]:
 
 def parse_definition(root_type: str, full_text: str) -> dict[str, MsgSpec]:
     """Parse a concatenated definition into {full name: MsgSpec} (root type included)."""
-    return {name: parse_msg(name, text) for name, text in split_definition(root_type, full_text).items()}
+    return {
+        name: parse_msg(name, text) for name, text in split_definition(root_type, full_text).items()
+    }

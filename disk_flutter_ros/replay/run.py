@@ -1,0 +1,274 @@
+"""Replay recorded bags through the SAME Monitor the live node runs (no second copy).
+
+Messages are fed in bag (log) time order: speed samples and probe frames with their
+header stamps, exactly as the node does, and ``Monitor.update(t)`` is called every
+``update_period_s`` of bag time. The result is plain data: the state timeline, zones
+entered, lock-ins, recommendations, measured vs predicted frequencies, and the message
+counts analysed vs present (a damaged bag is analysed up to the damage).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..bag import BagError, BagReader
+from ..monitor import Assessment, Monitor, MonitorConfig
+from ..solver.flutter_map import FlutterMap
+from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC
+
+NS = 1_000_000_000
+#: Spectrogram rows keep the band up to this frequency (Hz).
+SPECTROGRAM_MAX_HZ = 250.0
+
+
+@dataclass
+class Timeline:
+    """Per-update samples for figures (bag time in s)."""
+
+    t_s: list[float] = field(default_factory=list)
+    speed_rpm: list[float] = field(default_factory=list)
+    level: list[int] = field(default_factory=list)
+    state: list[str] = field(default_factory=list)
+    amplitude_m: list[float] = field(default_factory=list)
+    recommended_rpm: list[float] = field(default_factory=list)
+
+
+@dataclass
+class Spectrogram:
+    """Spectra of the dominant probe at each new spectrum (band up to SPECTROGRAM_MAX_HZ)."""
+
+    t_s: list[float] = field(default_factory=list)
+    speed_rpm: list[float] = field(default_factory=list)
+    freq_hz: np.ndarray | None = None
+    rows: list[np.ndarray] = field(default_factory=list)
+
+
+@dataclass
+class ReplayResult:
+    """What a replay found (plain data; ``to_dict`` for JSON)."""
+
+    bags: list[str]
+    map_source: str
+    events: list[dict[str, Any]] = field(default_factory=list)
+    zones_entered: list[dict[str, Any]] = field(default_factory=list)
+    lockins: list[dict[str, Any]] = field(default_factory=list)
+    recommendations: list[dict[str, Any]] = field(default_factory=list)
+    frequencies: list[dict[str, Any]] = field(default_factory=list)
+    message_counts: dict[str, dict[str, int]] = field(default_factory=dict)
+    errors: list[str] = field(default_factory=list)
+    duration_s: float = 0.0
+    timeline: Timeline = field(default_factory=Timeline)
+    spectrogram: Spectrogram = field(default_factory=Spectrogram)
+    ground_truth: dict[str, Any] | None = None
+
+    def state_sequence(self) -> list[str]:
+        return [e["state"] for e in self.events]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "bags": self.bags,
+            "map_source": self.map_source,
+            "duration_s": self.duration_s,
+            "events": self.events,
+            "zones_entered": self.zones_entered,
+            "lockins": self.lockins,
+            "recommendations": self.recommendations,
+            "frequencies": self.frequencies,
+            "message_counts": self.message_counts,
+            "errors": self.errors,
+        }
+
+
+def _num(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+class _Collector:
+    """Turns the stream of Assessments into the replay's findings."""
+
+    def __init__(self, result: ReplayResult, t0_ns: int, fmap: FlutterMap) -> None:
+        self.r, self.t0, self.fmap = result, t0_ns, fmap
+        self.last_state: str | None = None
+        self.last_rec: tuple[float, int, bool] | None = None
+        self.zone_open: dict[str, Any] | None = None
+        self.locked = False
+        self.last_spectrum_end: int | None = None
+        self.freq_stats: dict[str, list[float]] = {}
+
+    def t(self, ns: int) -> float:
+        return (ns - self.t0) / NS
+
+    def add(self, a: Assessment) -> None:
+        r, t = self.r, self.t(a.stamp_ns)
+        tl = r.timeline
+        tl.t_s.append(t)
+        tl.speed_rpm.append(a.speed_rpm)
+        tl.level.append(int(a.level))
+        tl.state.append(a.state.value)
+        tl.amplitude_m.append(a.amplitude_m)
+        tl.recommended_rpm.append(a.recommendation.recommended_rpm)
+        if a.state.value != self.last_state:
+            r.events.append(
+                {
+                    "t_s": t,
+                    "state": a.state.value,
+                    "level": int(a.level),
+                    "speed_rpm": _num(a.speed_rpm),
+                    "message": a.message,
+                }
+            )
+            self.last_state = a.state.value
+        rec = a.recommendation
+        key = (round(rec.recommended_rpm, 1), rec.direction, rec.stop_recommended)
+        if key != self.last_rec:
+            r.recommendations.append(
+                {
+                    "t_s": t,
+                    "recommended_rpm": _num(rec.recommended_rpm),
+                    "direction": rec.direction,
+                    "stop_recommended": rec.stop_recommended,
+                    "reason": rec.reason,
+                }
+            )
+            self.last_rec = key
+        self._zones(a, t)
+        if a.locked_in and not self.locked:
+            r.lockins.append(
+                {"t_s": t, "freq_hz": _num(a.dominant_freq_hz), "speed_rpm": _num(a.speed_rpm)}
+            )
+        self.locked = a.locked_in
+        self._spectrum(a, t)
+
+    def _zones(self, a: Assessment, t: float) -> None:
+        inside = a.in_zone and bool(a.zone_label)
+        if inside and (self.zone_open is None or self.zone_open["zone"] != a.zone_label):
+            if self.zone_open is not None:
+                self.zone_open["t_leave_s"] = t
+            self.zone_open = {
+                "zone": a.zone_label,
+                "start_rpm": _num(a.zone_start_rpm),
+                "end_rpm": _num(a.zone_end_rpm),
+                "t_enter_s": t,
+                "t_leave_s": None,
+                "max_state": a.state.value,
+            }
+            self.r.zones_entered.append(self.zone_open)
+        elif not inside and self.zone_open is not None:
+            self.zone_open["t_leave_s"] = t
+            self.zone_open = None
+        if self.zone_open is not None and a.level > _LEVEL[self.zone_open["max_state"]]:
+            self.zone_open["max_state"] = a.state.value
+
+    def _spectrum(self, a: Assessment, t: float) -> None:
+        s = a.spectrum
+        if s is None or s.end_stamp_ns == self.last_spectrum_end:
+            return
+        self.last_spectrum_end = s.end_stamp_ns
+        for p in a.peaks:
+            if p.kind == "line" and math.isfinite(p.line_freq_hz):
+                self.freq_stats.setdefault(p.label, []).append(p.freq_hz - p.line_freq_hz)
+        band = s.freq_hz <= SPECTROGRAM_MAX_HZ
+        sg = self.r.spectrogram
+        if sg.freq_hz is None:
+            sg.freq_hz = np.asarray(s.freq_hz[band], dtype=np.float32)
+        if sg.freq_hz.size != int(np.count_nonzero(band)):
+            return  # the bin grid changed (another sample rate): keep the first grid
+        sg.t_s.append(t)
+        sg.speed_rpm.append(a.speed_rpm)
+        sg.rows.append(np.asarray(s.amplitude_m[band], dtype=np.float32))
+
+    def finish(self, t_end_ns: int) -> None:
+        if self.zone_open is not None:
+            self.zone_open["t_leave_s"] = self.t(t_end_ns)
+        for label, errs in sorted(self.freq_stats.items()):
+            e = np.asarray(errs)
+            self.r.frequencies.append(
+                {
+                    "line": label,
+                    "matches": int(e.size),
+                    "mean_error_hz": float(np.mean(e)),
+                    "rms_error_hz": float(np.sqrt(np.mean(e * e))),
+                }
+            )
+
+
+_LEVEL = {"OK": 0, "APPROACHING": 1, "RESONANCE": 1, "FLUTTER": 2, "LOCKED_IN": 2,
+          "SENSOR_FAULT": 2, "STALE": 3}
+
+
+def _stamp(msg: Any) -> int:
+    st = msg.header.stamp
+    return int(st.sec) * NS + int(st.nanosec)
+
+
+def replay(
+    bags: Sequence[str | Path],
+    fmap: FlutterMap,
+    config: MonitorConfig | None = None,
+    update_period_s: float = 0.1,
+    map_source: str = "",
+) -> ReplayResult:
+    """Replay ``bags`` (in order) through a Monitor on ``fmap``."""
+    monitor = Monitor(fmap, config)
+    result = ReplayResult(bags=[str(b) for b in bags], map_source=map_source)
+    period = int(round(update_period_s * NS))
+    collector: _Collector | None = None
+    next_update: int | None = None
+    t_first = t_last = None
+    for path in bags:
+        reader = BagReader(path, on_damage="report")
+        try:
+            present = reader.summary().counts
+        except BagError as exc:
+            result.errors.append(str(exc))
+            present = {}
+        for topic, _type, log_ns, msg in _messages(reader, result):
+            if t_first is None:
+                t_first = log_ns
+                collector = _Collector(result, log_ns, fmap)
+                next_update = log_ns + period
+            assert collector is not None and next_update is not None
+            while log_ns >= next_update:
+                collector.add(monitor.update(next_update))
+                next_update += period
+            t_last = log_ns
+            name = topic.rsplit("/", 1)[-1]
+            if name == SPEED_TOPIC:
+                monitor.on_speed(_stamp(msg), float(msg.speed_rpm))
+            elif name == SPEED_RPM_TOPIC:
+                monitor.on_speed(log_ns, float(msg.data))
+            elif name == PROBE_TOPIC:
+                monitor.on_probe_frame(
+                    msg.probe_id,
+                    _stamp(msg),
+                    float(msg.sample_rate_hz),
+                    np.asarray(msg.samples_m, dtype=np.float64),
+                    float(msg.radius_m),
+                    float(msg.angle_rad),
+                )
+        result.errors += [str(d) for d in reader.damages]
+        for topic, n in reader.counts.items():
+            c = result.message_counts.setdefault(topic, {"present": 0, "analysed": 0})
+            c["analysed"] += n
+        for topic, n in present.items():
+            c = result.message_counts.setdefault(topic, {"present": 0, "analysed": 0})
+            c["present"] += max(n, reader.counts.get(topic, 0))
+    if collector is not None and t_last is not None and next_update is not None:
+        # One last update just after the final message, so its data is assessed.
+        collector.add(monitor.update(max(next_update, t_last)))
+        collector.finish(t_last)
+        result.duration_s = (t_last - (t_first if t_first is not None else t_last)) / NS
+    return result
+
+
+def _messages(reader: BagReader, result: ReplayResult) -> Iterable[tuple[str, str, int, Any]]:
+    try:
+        yield from reader.messages()
+    except BagError as exc:  # raise-mode errors still end the analysis of this file cleanly
+        result.errors.append(str(exc))

@@ -1,0 +1,60 @@
+"""Play a bag onto the live topics with /clock (``disk-flutter replay --republish``)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rosgraph_msgs.msg import Clock
+
+from ..bag import BagReader
+from ..vocabulary import CLOCK_TOPIC, PROBE_TOPIC, SPEED_TOPIC
+from . import convert, qos
+from .types import message_class
+
+_QOS = {SPEED_TOPIC: qos.SENSOR, PROBE_TOPIC: qos.PROBES}
+
+
+def republish(
+    bags: Sequence[str | Path],
+    speedup: float = 1.0,
+    ros_args: Sequence[str] = (),
+    topics: Sequence[str] | None = None,
+) -> dict[str, int]:
+    """Publish the bags' messages (as recorded, CDR bytes) paced by their log time at
+    ``speedup`` x real time, with /clock = log time. Returns the counts per topic."""
+    rclpy.init(args=["disk-flutter-republish", *ros_args])
+    node = rclpy.create_node("bag_republisher")
+    clock = node.create_publisher(Clock, CLOCK_TOPIC, qos.CLOCK)
+    pubs: dict[str, object] = {}
+    counts: dict[str, int] = {}
+    try:
+        wall0 = time.monotonic()
+        t0: int | None = None
+        for path in bags:
+            reader = BagReader(path, on_damage="report")
+            for raw in reader.raw_messages(topics):
+                if t0 is None:
+                    t0 = raw.log_time_ns
+                due = wall0 + (raw.log_time_ns - t0) / 1e9 / speedup
+                while (lag := due - time.monotonic()) > 0:
+                    time.sleep(min(lag, 0.05))
+                if not rclpy.ok():
+                    return counts
+                pub = pubs.get(raw.topic)
+                if pub is None:
+                    profile = _QOS.get(raw.topic.rsplit("/", 1)[-1], qos.LATCHED)
+                    pub = node.create_publisher(message_class(raw.type_name), raw.topic, profile)
+                    pubs[raw.topic] = pub
+                clock.publish(Clock(clock=convert.to_time(raw.log_time_ns)))
+                pub.publish(raw.data)  # type: ignore[attr-defined]
+                counts[raw.topic] = counts.get(raw.topic, 0) + 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return counts
