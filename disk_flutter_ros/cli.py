@@ -318,13 +318,21 @@ def cmd_replay(args: argparse.Namespace) -> int:
             rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:8.1f} rpm"
             sys.stdout.write(f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {e['message']}\n")
         for z in result.zones_entered:
-            sys.stdout.write(f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
-                             f"(worst state {z['max_state']})\n")
-        for c in result.errors:
-            sys.stdout.write(f"  error: {c}\n")
-        for topic, c in sorted(result.message_counts.items()):
-            sys.stdout.write(f"  {topic}: {c['analysed']} of {c['present']} messages analysed\n")
+            sys.stdout.write(
+                f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
+                f"(worst state {z['max_state']})\n"
+            )
+        for err in result.errors:
+            sys.stdout.write(f"  error: {err}\n")
+        for topic, n in sorted(result.message_counts.items()):
+            sys.stdout.write(f"  {topic}: {n['analysed']} of {n['present']} messages analysed\n")
     return 1 if result.errors else 0
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from .ros.recorder import run
+
+    return int(run(args))
 
 
 def cmd_dashboard(args: argparse.Namespace) -> int:
@@ -397,10 +405,33 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--disk", metavar="FILE", help="disk file to compute the map of")
     p.add_argument("--report", metavar="DIR", help="write an HTML report with figures")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--republish", action="store_true",
-                   help="play the bag onto the live topics with /clock instead")
+    p.add_argument(
+        "--republish",
+        action="store_true",
+        help="play the bag onto the live topics with /clock instead",
+    )
     p.add_argument("--speedup", type=float, default=1.0, help="republish pace (x real time)")
     p.set_defaults(func=cmd_replay, takes_ros_args=True)
+
+    p = sub.add_parser(
+        "record",
+        help="record a saw's topics to a rosbag2-compatible MCAP bag",
+        description="Records spindle_speed, spindle_speed_rpm, probes, flutter_status, "
+        "safe_speed, spectrum in the saw namespace, /diagnostics and /clock until "
+        "SIGINT/SIGTERM or --duration.",
+    )
+    p.add_argument("--out", required=True, metavar="BAG", help="x.mcap or a bag directory")
+    p.add_argument("--namespace", default="/saw1", help="saw namespace")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
+    p.add_argument(
+        "--flush-interval",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="flush the chunk in progress every S s (a kill loses at most that)",
+    )
+    p.add_argument("--json", action="store_true", help="print the counts as one JSON line")
+    p.set_defaults(func=cmd_record, takes_ros_args=True)
 
     p = sub.add_parser(
         "dashboard",

@@ -13,12 +13,20 @@ import pytest
 
 from disk_flutter_ros.bag import PROJECT_METADATA, read_metadata
 from disk_flutter_ros.replay import replay
+
 from rosproc import REPO, Listener, processes, ros_env
 
 BAGS = REPO / "bags"
 SCENARIOS = ["runup-through-zone", "steady-stable", "lock-in", "sensor-fault", "critical-pass"]
-LEVEL = {"OK": 0, "APPROACHING": 1, "RESONANCE": 1, "FLUTTER": 2, "LOCKED_IN": 2,
-         "SENSOR_FAULT": 2, "STALE": 3}
+LEVEL = {
+    "OK": 0,
+    "APPROACHING": 1,
+    "RESONANCE": 1,
+    "FLUTTER": 2,
+    "LOCKED_IN": 2,
+    "SENSOR_FAULT": 2,
+    "STALE": 3,
+}
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
 
 
@@ -88,9 +96,20 @@ def test_replay_of_each_bag_gives_its_ground_truth(name, bag_map):
 def test_replay_cli_json_contract_and_report(tmp_path):
     bag = BAGS / "runup-through-zone.mcap"
     proc = subprocess.run(
-        [sys.executable, "-m", "disk_flutter_ros.cli", "replay", str(bag), "--json",
-         "--report", str(tmp_path / "report")],
-        capture_output=True, text=True, env=ENV, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "disk_flutter_ros.cli",
+            "replay",
+            str(bag),
+            "--json",
+            "--report",
+            str(tmp_path / "report"),
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     d = json.loads(proc.stdout)
@@ -122,7 +141,7 @@ def test_live_node_fed_by_republish_matches_the_offline_replay(bag_map, tmp_path
     from disk_flutter_ros.ros import qos
 
     bag = BAGS / "runup-through-zone.mcap"
-    offline = [s for s in replay([bag], bag_map).state_sequence()]
+    offline = replay([bag], bag_map).state_sequence()
     domain = 68
     env = ros_env(domain, tmp_path / "log")
     map_file = tmp_path / "map.json"
@@ -132,12 +151,26 @@ def test_live_node_fed_by_republish_matches_the_offline_replay(bag_map, tmp_path
     listener.subscribe(FlutterStatus, topic, qos.LATCHED)
     try:
         with processes() as start:
-            start(["-m", "disk_flutter_ros.cli", "monitor", "--ros-args", "-p",
-                   f"map_file:={map_file}", "-p", "use_sim_time:=true"],
-                  env, tmp_path / "node.log")
+            start(
+                [
+                    "-m",
+                    "disk_flutter_ros.cli",
+                    "monitor",
+                    "--ros-args",
+                    "-p",
+                    f"map_file:={map_file}",
+                    "-p",
+                    "use_sim_time:=true",
+                ],
+                env,
+                tmp_path / "node.log",
+            )
             assert listener.spin_until(lambda: bool(listener.received[topic]), 60.0)
-            pub = start(["-m", "disk_flutter_ros.cli", "replay", "--republish", str(bag),
-                         "--speedup", "2"], env, tmp_path / "pub.log")
+            pub = start(
+                ["-m", "disk_flutter_ros.cli", "replay", "--republish", str(bag), "--speedup", "2"],
+                env,
+                tmp_path / "pub.log",
+            )
             listener.spin_until(lambda: pub.poll() is not None, 60.0)
             assert pub.returncode == 0, (tmp_path / "pub.log").read_text()
             listener.spin_until(lambda: False, 1.0)
@@ -153,7 +186,7 @@ def test_live_node_fed_by_republish_matches_the_offline_replay(bag_map, tmp_path
         live.pop(0)
     while live and live[-1] == "STALE":
         live.pop()
-    offline_core = [s for s in offline]
+    offline_core = list(offline)
     while offline_core and offline_core[0] == "STALE":
         offline_core.pop(0)
     assert live == offline_core, (live, offline)

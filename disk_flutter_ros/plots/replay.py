@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from ..solver.flutter_map import FlutterMap
 LEVEL_COLOURS = {0: "#2e9d4a", 1: "#f0a020", 2: "#d62828", 3: "#8a8a8a"}
 
 
-def _plt():  # type: ignore[no-untyped-def]
+def _plt() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -49,8 +50,15 @@ def plot_campbell_overlay(result: ReplayResult, fmap: FlutterMap, path: str | Pa
         db = 20 * np.log10(np.maximum(grid, 1e-9) / 1e-6)
         df = float(f[1] - f[0]) if f.size > 1 else 1.0
         f_edges = np.concatenate([f - df / 2, [f[-1] + df / 2]])
-        mesh = ax.pcolormesh(edges, f_edges, np.ma.masked_invalid(db.T), cmap="magma",
-                             vmin=-20, vmax=50, shading="flat")
+        mesh = ax.pcolormesh(
+            edges,
+            f_edges,
+            np.ma.masked_invalid(db.T),
+            cmap="magma",
+            vmin=-20,
+            vmax=50,
+            shading="flat",
+        )
         fig.colorbar(mesh, ax=ax, label="amplitude (dB re 1 µm)")
         ax.set_xlim(edges[0], edges[-1])
         ax.set_ylim(0, float(f[-1]))
@@ -78,13 +86,18 @@ def plot_timeline(result: ReplayResult, path: str | Path) -> None:
         starts = np.concatenate([[0], edges])
         ends = np.concatenate([edges, [t.size - 1]])
         for a, b in zip(starts, ends, strict=True):
-            ax.axvspan(t[a], t[b], color=LEVEL_COLOURS.get(int(lv[a]), "#ffffff"), alpha=0.25,
-                       lw=0)
+            ax.axvspan(t[a], t[b], color=LEVEL_COLOURS.get(int(lv[a]), "#ffffff"), alpha=0.25, lw=0)
         ax.plot(t, tl.speed_rpm, color="k", lw=1.4, label="speed")
         ax.plot(t, tl.recommended_rpm, color="#1f5fbf", lw=1.0, ls="--", label="recommended")
         for e in result.events:
-            ax.annotate(e["state"], (e["t_s"], e["speed_rpm"] or 0), fontsize=7, rotation=60,
-                        xytext=(0, 8), textcoords="offset points")
+            ax.annotate(
+                e["state"],
+                (e["t_s"], e["speed_rpm"] or 0),
+                fontsize=7,
+                rotation=60,
+                xytext=(0, 8),
+                textcoords="offset points",
+            )
     ax.set_xlabel("time (s)")
     ax.set_ylabel("speed (rpm)")
     ax.set_title("Speed and state (green OK, amber WARN, red ERROR, grey STALE)")

@@ -67,13 +67,19 @@ img {{ max-width: 100%; }} figure {{ margin: 1em 0; }}
 Duration: {result.duration_s:.1f} s of bag time</p>
 <h2>Figures</h2>{figures}
 <h2>State timeline</h2>{_table(result.events, ["t_s", "state", "level", "speed_rpm", "message"])}
-<h2>Zones entered</h2>{_table(result.zones_entered, ["zone", "t_enter_s", "t_leave_s",
-                                                     "max_state"])}
+<h2>Zones entered</h2>{
+        _table(result.zones_entered, ["zone", "t_enter_s", "t_leave_s", "max_state"])
+    }
 <h2>Lock-ins</h2>{_table(result.lockins, ["t_s", "freq_hz", "speed_rpm"])}
-<h2>Recommendations</h2>{_table(result.recommendations, ["t_s", "recommended_rpm", "direction",
-                                                         "stop_recommended", "reason"])}
-<h2>Measured vs predicted frequencies</h2>{_table(result.frequencies, ["line", "matches",
-                                                  "mean_error_hz", "rms_error_hz"])}
+<h2>Recommendations</h2>{
+        _table(
+            result.recommendations,
+            ["t_s", "recommended_rpm", "direction", "stop_recommended", "reason"],
+        )
+    }
+<h2>Measured vs predicted frequencies</h2>{
+        _table(result.frequencies, ["line", "matches", "mean_error_hz", "rms_error_hz"])
+    }
 <h2>Messages analysed vs present</h2>{_table(counts, ["topic", "present", "analysed"])}
 <h2>Errors</h2><ul>{errors}</ul>
 </body></html>

@@ -198,8 +198,15 @@ class _Collector:
             )
 
 
-_LEVEL = {"OK": 0, "APPROACHING": 1, "RESONANCE": 1, "FLUTTER": 2, "LOCKED_IN": 2,
-          "SENSOR_FAULT": 2, "STALE": 3}
+_LEVEL = {
+    "OK": 0,
+    "APPROACHING": 1,
+    "RESONANCE": 1,
+    "FLUTTER": 2,
+    "LOCKED_IN": 2,
+    "SENSOR_FAULT": 2,
+    "STALE": 3,
+}
 
 
 def _stamp(msg: Any) -> int:
@@ -217,7 +224,7 @@ def replay(
     """Replay ``bags`` (in order) through a Monitor on ``fmap``."""
     monitor = Monitor(fmap, config)
     result = ReplayResult(bags=[str(b) for b in bags], map_source=map_source)
-    period = int(round(update_period_s * NS))
+    period = round(update_period_s * NS)
     collector: _Collector | None = None
     next_update: int | None = None
     t_first = t_last = None

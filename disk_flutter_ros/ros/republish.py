@@ -10,12 +10,14 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rosgraph_msgs.msg import Clock
 
-from ..bag import BagReader
+from ..bag import BagReader, summary
 from ..vocabulary import CLOCK_TOPIC, PROBE_TOPIC, SPEED_TOPIC
 from . import convert, qos
 from .types import message_class
 
 _QOS = {SPEED_TOPIC: qos.SENSOR, PROBE_TOPIC: qos.PROBES}
+#: How long to wait for subscribers to match before playing (s).
+DISCOVERY_WAIT_S = 3.0
 
 
 def republish(
@@ -25,12 +27,26 @@ def republish(
     topics: Sequence[str] | None = None,
 ) -> dict[str, int]:
     """Publish the bags' messages (as recorded, CDR bytes) paced by their log time at
-    ``speedup`` x real time, with /clock = log time. Returns the counts per topic."""
+    ``speedup`` x real time, with /clock = log time. Returns the counts per topic.
+
+    Publishers are created up front and given up to ``DISCOVERY_WAIT_S`` to match their
+    subscribers, so the first seconds of the bag are not lost to discovery."""
     rclpy.init(args=["disk-flutter-republish", *ros_args])
     node = rclpy.create_node("bag_republisher")
     clock = node.create_publisher(Clock, CLOCK_TOPIC, qos.CLOCK)
     pubs: dict[str, object] = {}
     counts: dict[str, int] = {}
+    for path in bags:
+        for topic, info in summary(path).topics.items():
+            if (topics is None or topic in topics) and topic not in pubs:
+                profile = _QOS.get(topic.rsplit("/", 1)[-1], qos.LATCHED)
+                pubs[topic] = node.create_publisher(message_class(info.type_name), topic, profile)
+    deadline = time.monotonic() + DISCOVERY_WAIT_S
+    while time.monotonic() < deadline and not all(
+        p.get_subscription_count() > 0  # type: ignore[attr-defined]
+        for p in [clock, *pubs.values()]
+    ):
+        time.sleep(0.05)
     try:
         wall0 = time.monotonic()
         t0: int | None = None
