@@ -12,7 +12,7 @@ export ROS_LOG_DIR ?= $(or $(TMPDIR),/tmp)/disk_flutter_ros-ros-log
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: install demo test lint bench convergence clean
+.PHONY: install demo test lint bench convergence bags clean
 
 install: $(STAMP) ros
 
@@ -29,7 +29,9 @@ ros: $(STAMP)
 
 demo: install
 	@mkdir -p $(OUT)
-	$(VENV)/bin/disk-flutter map --out $(OUT)/map.json --plot $(OUT)/campbell.png
+	$(VENV)/bin/disk-flutter map --quiet --out $(OUT)/map.json --plot $(OUT)/campbell.png > /dev/null
+	$(VENV)/bin/disk-flutter demo --out $(OUT)/demo
+	@echo "Campbell diagram: $(OUT)/campbell.png"
 
 lint: install
 	$(VENV)/bin/ruff check disk_flutter_ros tests benchmarks
@@ -44,6 +46,14 @@ bench: install
 
 convergence: install
 	$(VPY) benchmarks/convergence.py
+
+# The recorded scenarios in bags/ (deterministic: same seed, same bytes).
+bags: install
+	for s in runup-through-zone steady-stable sensor-fault critical-pass; do \
+	  $(VENV)/bin/disk-flutter sim --scenario $$s --probes 2 --sample-rate-hz 10000 --seed 1 \
+	    --out bags/$$s.mcap --force; done
+	$(VENV)/bin/disk-flutter sim --scenario lock-in --probes 1 --sample-rate-hz 10000 --seed 1 \
+	  --out bags/lock-in.mcap --force
 
 clean:
 	rm -rf $(VENV) build $(OUT)

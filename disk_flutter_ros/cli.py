@@ -329,6 +329,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 1 if result.errors else 0
 
 
+def cmd_demo(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .ros.demo import run_demo
+
+    return run_demo(args.scenario, args.disk, Path(args.out))
+
+
 def cmd_record(args: argparse.Namespace) -> int:
     from .ros.recorder import run
 
@@ -412,6 +420,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--speedup", type=float, default=1.0, help="republish pace (x real time)")
     p.set_defaults(func=cmd_replay, takes_ros_args=True)
+
+    p = sub.add_parser(
+        "demo",
+        help="the whole product end to end: sim + node + recorder, then replay and report",
+    )
+    p.add_argument(
+        "--scenario",
+        default="runup-through-zone",
+        choices=["runup-through-zone", "steady-stable", "lock-in", "sensor-fault", "critical-pass"],
+    )
+    p.add_argument("--disk", metavar="FILE", help="disk description (TOML); default: embedded")
+    p.add_argument("--out", default="out/demo", metavar="DIR", help="output folder")
+    p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser(
         "record",
