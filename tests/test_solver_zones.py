@@ -190,3 +190,17 @@ def test_critical_speed_count_doubles_for_cos_sin_pairs(default_model):
     rpms = np.array([c.rpm for c in unguided])
     assert rpms.size % 2 == 0
     np.testing.assert_allclose(rpms[0::2], rpms[1::2], rtol=1e-9)
+
+
+def test_zone_edges_do_not_depend_on_the_sweep_grid(default_model, default_map):
+    """Edges are bisected, not read off the grid: other grid steps give the same zones."""
+    from disk_flutter_ros.solver.analysis import SweepOptions
+
+    ref = [z for z in default_map.zones if not z.open_end][:3]
+    assert len(ref) == 3
+    for step in (45.0, 75.0):
+        other = compute_map(default_model, SweepOptions(grid_step_rpm=step))
+        for z in ref:
+            match = min(other.zones, key=lambda o: abs(o.start_rpm - z.start_rpm))
+            assert match.start_rpm == pytest.approx(z.start_rpm, abs=0.2)
+            assert match.end_rpm == pytest.approx(z.end_rpm, abs=0.2)

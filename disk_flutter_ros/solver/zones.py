@@ -10,6 +10,7 @@ than the grid step could hide) is scanned on a finer sub-grid.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -311,6 +312,13 @@ def find_zones(
         offsets = np.linspace(-0.5, 0.5, opts.subgrid) * step / 4 if opts.subgrid > 1 else [0.0]
         extra.extend(float(np.clip(x + o, grid[0], grid[-1])) for o in (0.0, *offsets))
     extra.extend(_divergence_candidates(system, critical_rpm))
+    # Above the first critical speed (below it every stiffness direction is positive and
+    # nothing can flutter), also look between every two stable grid speeds: a zone wider
+    # than half a grid step cannot be missed even where the crossing went unseen.
+    first = min(critical_rpm, default=math.inf)
+    for a, b in itertools.pairwise(grid):
+        if b > first and probe.unstable(a).size == 0 and probe.unstable(b).size == 0:
+            extra.append(0.5 * (a + b))
     speeds = sorted(set(grid) | set(extra))
     zones = []
     for ch in _chains(speeds, probe):
