@@ -32,7 +32,7 @@ ZERO_MODE_FRACTION = 1e-6
 #: Fraction of |v_n|^2 the travelling-direction measure must reach to call a wave.
 TRAVEL_FRACTION = 0.2
 #: Share of |q|^2 in flexible modes above which the label names a flexible mode.
-FLEXIBLE_SHARE = 0.25
+FLEXIBLE_SHARE = 0.10
 
 
 def rad_s_from_rpm(rpm: float) -> float:
