@@ -11,6 +11,16 @@ from typing import Any, TextIO
 
 from .errors import DiskFlutterError
 
+#: Named scenarios of the simulator (disk_flutter_ros.sim.scenarios.SCENARIOS).
+SCENARIO_NAMES = (
+    "runup-through-zone",
+    "steady-stable",
+    "lock-in",
+    "sensor-fault",
+    "critical-pass",
+    "cutting",
+)
+
 
 class ProgressBar:
     """A one-line progress bar on a terminal stream; silent when disabled."""
@@ -384,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument(
         "--scenario",
         default="runup-through-zone",
-        choices=["runup-through-zone", "steady-stable", "lock-in", "sensor-fault", "critical-pass"],
+        choices=SCENARIO_NAMES,
         help="a named scenario placed on the disk's own map (default: %(default)s)",
     )
     src.add_argument(
@@ -428,7 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scenario",
         default="runup-through-zone",
-        choices=["runup-through-zone", "steady-stable", "lock-in", "sensor-fault", "critical-pass"],
+        choices=SCENARIO_NAMES,
     )
     p.add_argument("--disk", metavar="FILE", help="disk description (TOML); default: embedded")
     p.add_argument("--out", default="out/demo", metavar="DIR", help="output folder")

@@ -17,6 +17,7 @@ sensor-fault         the steady-stable hold; probe ``fault_probe_id`` gives a Na
                      then saturation (pegged at full scale), then a flat line, then
                      recovers.
 critical-pass        ramp through the first critical speed (stable: no zone nearby).
+cutting              the steady-stable speed with a cutting episode (compressive rim load).
 ==================== ========================================================================
 
 Each :class:`Scenario` carries its profile, the SimConfig changes it needs
@@ -277,6 +278,33 @@ def steady_stable(
     )
 
 
+def cutting(
+    fm: FlutterMap,
+    lead_s: float = 6.0,
+    cut_s: float = 8.0,
+    traction_pa: float = -2.0e6,
+    tail_s: float = 6.0,
+) -> Scenario:
+    """A cutting episode at the steady stable speed: the cut's compressive rim load
+    (``traction_pa``, Pa, < 0) and cutting forces for ``cut_s`` s, between idling holds."""
+    base = steady_stable(fm)
+    speed = base.profile.segments[0].start_rpm
+    profile = SpeedProfile(
+        (
+            Segment("hold", lead_s, speed, speed),
+            Segment("cut", cut_s, speed, speed, traction_pa),
+            Segment("hold", tail_s, speed, speed),
+        )
+    )
+    return Scenario(
+        "cutting",
+        f"steady {speed:.0f} rpm (stable), a {cut_s:g} s cut with a {traction_pa / 1e6:g} MPa "
+        "rim traction and cutting forces, then idling again",
+        profile,
+        fm,
+    )
+
+
 def lock_in(
     fm: FlutterMap,
     approach_rpm_s: float = 20.0,
@@ -422,6 +450,7 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "steady-stable": steady_stable,
     "lock-in": lock_in,
     "sensor-fault": sensor_fault,
+    "cutting": cutting,
     "critical-pass": critical_pass,
 }
 
