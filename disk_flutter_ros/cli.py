@@ -451,17 +451,9 @@ def build_parser() -> argparse.ArgumentParser:
         "safe_speed, spectrum in the saw namespace, /diagnostics and /clock until "
         "SIGINT/SIGTERM or --duration.",
     )
-    p.add_argument("--out", required=True, metavar="BAG", help="x.mcap or a bag directory")
-    p.add_argument("--namespace", default="/saw1", help="saw namespace")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
-    p.add_argument(
-        "--flush-interval",
-        type=float,
-        default=1.0,
-        metavar="S",
-        help="flush the chunk in progress every S s (a kill loses at most that)",
-    )
-    p.add_argument("--json", action="store_true", help="print the counts as one JSON line")
+    from .ros.recorder import add_arguments as add_record_arguments
+
+    add_record_arguments(p)
     p.set_defaults(func=cmd_record, takes_ros_args=True)
 
     p = sub.add_parser(

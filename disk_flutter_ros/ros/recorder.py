@@ -21,7 +21,6 @@ print the message count per topic.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import signal
 import struct
@@ -54,6 +53,7 @@ from ..vocabulary import (
     STATUS_TOPIC,
 )
 from . import qos
+from .types import message_class
 
 RECORDER_NODE_NAME = "bag_recorder"
 
@@ -71,12 +71,6 @@ RECORDED_TOPICS: tuple[tuple[str, str, QoSProfile], ...] = (
 
 _STAMP = struct.Struct("<iI")
 _NS = 1_000_000_000
-
-
-def message_class(type_name: str) -> Any:
-    """``pkg/msg/Type`` -> the generated rclpy message class (importlib, no ament index)."""
-    pkg, _, typ = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), typ)
 
 
 def stamp_offset(type_name: str) -> bool:
