@@ -1,21 +1,37 @@
-"""Simulated seconds per wall-clock second of the simulated saw (no ROS, no bag writing).
+"""Simulated seconds per wall-clock second of the simulated saw, and when writing a bag.
 
 Default: the default disk, its four default probes at 20 kHz, the ``runup-through-zone``
 scenario (about 27 simulated seconds), the default SimConfig. The map computation and the
 disk assembly are excluded (done once, before timing); the eigen-decompositions are
 included (a fresh Simulator has an empty cache), and reported separately.
 
+Then the bag case (goal: at least 50x real time when writing a bag): a 20 s run-up (the
+scenario's ramp, over 20 s) simulated straight into a bag with ``write_sim_bag`` (as
+``disk-flutter sim --out`` does), printed beside the time to only write the same samples
+to a bag (the events generated beforehand into a list, then written by ``write_sim_bag``).
+
     PYTHONPATH=. python benchmarks/bench_sim.py [--scenario NAME] [--rate HZ]
-        [--speed-resolution RPM] [--block S] [--repeat N]
+        [--speed-resolution RPM] [--block S] [--repeat N] [--bag-seconds S | --no-bag]
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
-from disk_flutter_ros.sim import SCENARIOS, ProbeFrameData, SimConfig, Simulator, build_scenario
+from disk_flutter_ros.sim import (
+    SCENARIOS,
+    ProbeFrameData,
+    SimConfig,
+    SimEvent,
+    Simulator,
+    build_scenario,
+    parse_profile,
+)
+from disk_flutter_ros.simbag import write_sim_bag
 from disk_flutter_ros.solver.analysis import compute_map
 from disk_flutter_ros.solver.diskfile import load_disk
 from disk_flutter_ros.solver.system import assemble
@@ -85,6 +101,59 @@ def run_benchmark(
     return best
 
 
+def run_bag_benchmark(
+    seconds: float = 20.0, sample_rate_hz: float = 20_000.0, repeat: int = 1
+) -> dict[str, Any]:
+    """Time a ``seconds`` run-up simulated into a bag, and writing its events only.
+
+    The run-up is the ``runup-through-zone`` scenario's ramp (through the first flutter
+    zone of the default disk) over ``seconds``. Best of ``repeat`` runs each.
+    """
+    model = load_disk()
+    fmap = compute_map(model)
+    system = assemble(model)
+    sc = build_scenario("runup-through-zone", fmap)
+    ramp = next(seg for seg in sc.profile.to_text().split(";") if seg.strip().startswith("ramp"))
+    _, lo, hi, _ = ramp.split()
+    profile = parse_profile(f"ramp {lo} {hi} {seconds:g}s")
+    cfg = sc.sim_config(SimConfig(sample_rate_hz=sample_rate_hz))
+
+    def metadata() -> dict[str, Any]:
+        return {"disk_model": model.to_dict(), "profile": profile.to_text()}
+
+    t_bag = t_sim = t_write = float("inf")
+    messages = 0
+    samples = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            sim = Simulator(model, config=cfg, seed=1, system=system)
+            t0 = time.perf_counter()
+            counts = write_sim_bag(
+                Path(tmp) / f"sim{i}", sim.run(profile), "/saw1", "saw1", metadata
+            )
+            t_bag = min(t_bag, time.perf_counter() - t0)
+            messages = sum(counts.values())
+            sim = Simulator(model, config=cfg, seed=1, system=system)
+            t0 = time.perf_counter()
+            events: list[SimEvent] = list(sim.run(profile))
+            t_sim = min(t_sim, time.perf_counter() - t0)
+            samples = sum(e.samples_m.size for e in events if isinstance(e, ProbeFrameData))
+            t0 = time.perf_counter()
+            write_sim_bag(Path(tmp) / f"write{i}", events, "/saw1", "saw1", metadata)
+            t_write = min(t_write, time.perf_counter() - t0)
+    return {
+        "simulated_s": profile.duration_s,
+        "profile": profile.to_text(),
+        "probes": len(sim.probes),
+        "sample_rate_hz": sample_rate_hz,
+        "messages": messages,
+        "samples": samples,
+        "sim_bag_s": t_bag,
+        "sim_only_s": t_sim,
+        "write_only_s": t_write,
+    }
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--scenario", default="runup-through-zone", choices=sorted(SCENARIOS))
@@ -92,6 +161,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--speed-resolution", type=float, default=None, help="rpm (default: config)")
     ap.add_argument("--block", type=float, default=None, help="block duration, s")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--bag-seconds", type=float, default=20.0, help="run-up written to a bag, s")
+    ap.add_argument("--no-bag", action="store_true", help="skip the bag-writing comparison")
     args = ap.parse_args(argv)
     f = run_benchmark(args.scenario, args.rate, args.speed_resolution, args.block, args.repeat)
     print(
@@ -104,6 +175,23 @@ def main(argv: list[str] | None = None) -> None:
         f"  eigen-decompositions: {f['eigen_solves']} in {f['eigen_s']:.2f} s; "
         f"without them {f['speedup_without_eigen']:.1f}x real time"
     )
+    if args.no_bag:
+        return
+    b = run_bag_benchmark(args.bag_seconds, args.rate, max(1, min(args.repeat, 2)))
+    sim_s = b["simulated_s"]
+    print(
+        f"sim into a bag: {sim_s:.1f} s run-up ({b['profile']}), {b['probes']} probes at "
+        f"{b['sample_rate_hz']:g} Hz, {b['messages']} messages, {b['samples']} samples"
+    )
+    rows = (
+        ("simulate + write bag", b["sim_bag_s"], ""),
+        ("write only", b["write_only_s"], "  (the same samples, generated beforehand)"),
+        ("simulate only", b["sim_only_s"], ""),
+    )
+    for what, sec, note in rows:
+        print(f"  {what:20s} {sec:6.2f} s = {sim_s / sec:6.1f}x real time{note}")
+    speed = sim_s / b["sim_bag_s"]
+    print(f"  goal >= 50x real time when writing a bag: {'met' if speed >= 50 else 'NOT met'}")
 
 
 if __name__ == "__main__":

@@ -37,9 +37,12 @@ class RingBuffer:
         self._data = np.zeros(2 * self.capacity)
         self._pos = 0  # next write index in [0, capacity)
         self.count = 0  # valid samples, <= capacity
+        #: Samples written since creation (never reset): ``written - 1`` is the absolute
+        #: index of the newest sample, so equal indices always hold the same sample.
+        self.written = 0
 
     def clear(self) -> None:
-        """Forget every sample (the memory is kept)."""
+        """Forget every sample (the memory is kept; ``written`` keeps counting)."""
         self._pos = 0
         self.count = 0
 
@@ -48,6 +51,7 @@ class RingBuffer:
         n = x.size
         if n == 0:
             return
+        self.written += n
         if n > self.capacity:
             x = x[-self.capacity :]
             n = self.capacity
@@ -92,12 +96,19 @@ class TimeSeries:
         self._v = np.zeros(self.capacity)
         self._pos = 0
         self.count = 0
+        self._sorted = True  # stamps held are non-decreasing (the usual case)
+        self._last_t: int | None = None
 
     def clear(self) -> None:
         self._pos = 0
         self.count = 0
+        self._sorted = True
+        self._last_t = None
 
     def append(self, stamp_ns: int, value: float) -> None:
+        if self._last_t is not None and stamp_ns < self._last_t:
+            self._sorted = False
+        self._last_t = stamp_ns
         self._t[self._pos] = stamp_ns
         self._v[self._pos] = value
         self._pos = (self._pos + 1) % self.capacity
@@ -112,10 +123,27 @@ class TimeSeries:
 
     def since(self, start_ns: int) -> tuple[IntArray, FloatArray]:
         """Copies of the samples with stamp >= ``start_ns``, oldest first."""
-        idx = (self._pos - self.count + np.arange(self.count)) % self.capacity
-        t = self._t[idx]
-        keep = t >= start_ns
-        return t[keep], self._v[idx][keep]
+        if not self._sorted:
+            idx = (self._pos - self.count + np.arange(self.count)) % self.capacity
+            t = self._t[idx]
+            keep = t >= start_ns
+            return t[keep], self._v[idx][keep]
+        # Stamps are ordered: the samples wanted are the tail, found by bisection in the
+        # (at most two) contiguous parts of the ring.
+        cap, pos, count = self.capacity, self._pos, self.count
+        first = (pos - count) % cap
+        if first + count <= cap:
+            i = first + int(np.searchsorted(self._t[first : first + count], start_ns))
+            return self._t[i : first + count].copy(), self._v[i : first + count].copy()
+        older = self._t[first:]  # then self._t[:pos]
+        if older.size and older[-1] >= start_ns:
+            i = first + int(np.searchsorted(older, start_ns))
+            return (
+                np.concatenate((self._t[i:], self._t[:pos])),
+                np.concatenate((self._v[i:], self._v[:pos])),
+            )
+        i = int(np.searchsorted(self._t[:pos], start_ns))
+        return self._t[i:pos].copy(), self._v[i:pos].copy()
 
 
 @dataclass(frozen=True)

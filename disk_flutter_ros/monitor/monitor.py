@@ -26,7 +26,7 @@ from ..solver.flutter_map import FlutterMap, PredictedLine
 from ..solver.zones import Zone
 from ..vocabulary import STATE_LEVEL, State
 from .alarm import AlarmStateMachine
-from .assessment import RUNOUT, Assessment, Peak, Recommendation
+from .assessment import RUNOUT, UNEXPLAINED, Assessment, Peak, Recommendation
 from .buffers import NS_PER_S, ProbeStream, TimeSeries
 from .conditions import Observed, alarm_conditions, heading_into
 from .config import MonitorConfig
@@ -36,7 +36,14 @@ from .lockin import NOT_LOCKED, LockIn, LockInDetector
 from .matching import match_peak, merge_peaks
 from .messages import Situation, compose
 from .recommend import recommend, stable_windows, zone_label
-from .spectrum import Spectrum, find_peaks, segment_length, welch_spectrum
+from .spectrum import (
+    Spectrum,
+    SpectrumRequest,
+    WelchEstimator,
+    find_peaks_many,
+    segment_length,
+    welch_spectra,
+)
 from .validate import as_float, as_stamp, rate_problem, sample_problems, speed_problem
 
 FloatArray = npt.NDArray[np.float64]
@@ -61,6 +68,7 @@ class _Probe:
     pid: str
     stream: ProbeStream
     growth: GrowthHistory
+    welch: WelchEstimator = field(default_factory=WelchEstimator)
     spectrum: Spectrum | None = None
     seen_total: int = -1
     seen_generation: int = 0
@@ -289,8 +297,9 @@ class Monitor:
         accel = math.nan
         if t.size >= 3 and (t[-1] - t[0]) >= 0.25 * w_ns:
             ts = (t - t[-1]) / NS_PER_S
-            tc = ts - ts.mean()
-            accel = float(np.dot(tc, v - v.mean()) / np.dot(tc, tc))
+            # x - x.mean(), with the same sum and division but without np.mean's overhead
+            tc = ts - np.add.reduce(ts) / ts.size
+            accel = float(np.dot(tc, v - np.add.reduce(v) / v.size) / np.dot(tc, tc))
         self._accel_cache = (last[0], accel)
         return accel
 
@@ -299,6 +308,7 @@ class Monitor:
         cfg = self._cfg
         _, speed = self._latest_speed()
         changed = False
+        requests: list[tuple[_Probe, SpectrumRequest]] = []
         for probe in self._probes.values():
             stream = probe.stream
             if stream.generation != probe.seen_generation:
@@ -314,7 +324,14 @@ class Monitor:
             n_flat = min(ring.count, round(cfg.flat_window_s * fs))
             key = (probe.source, "flat")
             if n_flat >= FLAT_MIN_SAMPLES:
-                sd = float(np.std(ring.latest(n_flat)))
+                recent = ring.latest(n_flat)
+                # std >= (max - min) / sqrt(2 n): a wide enough range is not flat, and
+                # costs two reductions instead of the standard deviation.
+                spread = float(recent.max()) - float(recent.min())
+                if spread >= cfg.flat_std_floor_m * math.sqrt(2.0 * n_flat) * (1.0 + 1e-9):
+                    sd = math.inf
+                else:
+                    sd = float(np.std(recent))
                 if sd < cfg.flat_std_floor_m:
                     self._faults.set(
                         key,
@@ -323,17 +340,27 @@ class Monitor:
                     )
                 else:
                     self._faults.clear(key)
-            spec = welch_spectrum(
-                probe.pid,
-                ring.latest(math.ceil(cfg.window_s * fs)),
-                fs,
-                stream.end_ns,
-                speed,
-                cfg.window_s,
-                cfg.segment_s,
-                cfg.min_freq_hz,
-                cfg.max_freq_hz,
+            window = ring.latest(math.ceil(cfg.window_s * fs))
+            requests.append(
+                (
+                    probe,
+                    SpectrumRequest(
+                        probe.welch,
+                        probe.pid,
+                        window,
+                        ring.written,
+                        stream.generation,
+                        fs,
+                        stream.end_ns,
+                        speed,
+                    ),
+                )
             )
+        # All the probes' spectra at once (the same values as one by one).
+        specs = welch_spectra(
+            [r for _, r in requests], cfg.window_s, cfg.segment_s, cfg.min_freq_hz, cfg.max_freq_hz
+        )
+        for (probe, _), spec in zip(requests, specs, strict=True):
             if spec is not None:
                 probe.spectrum = spec
                 probe.growth.add(spec)
@@ -347,22 +374,37 @@ class Monitor:
         timeout_ns = cfg.probe_timeout_s * NS_PER_S
         found: list[Peak] = []
         spectra: dict[str, Spectrum] = {}
+        current: list[tuple[_Probe, Spectrum]] = []
         for probe in self._probes.values():
             spec = probe.spectrum
             if spec is None or now - spec.end_stamp_ns > timeout_ns:
                 continue
             spectra[probe.pid] = spec
-            raw = find_peaks(spec, cfg.peak_snr, cfg.min_peak_amplitude_m, cfg.max_peaks)
+            current.append((probe, spec))
+        raws = find_peaks_many(
+            [spec for _, spec in current], cfg.peak_snr, cfg.min_peak_amplitude_m, cfg.max_peaks
+        )
+        for (probe, spec), raw in zip(current, raws, strict=True):
             df = spec.resolution_hz
             tols = [max(1.5 * df, min(cfg.match_tolerance(p.freq_hz), 3.0 * df)) for p in raw]
             rates = probe.growth.rates([p.freq_hz for p in raw], tols)
             for raw_peak, g in zip(raw, rates, strict=True):
                 found.append(
-                    match_peak(
-                        raw_peak.freq_hz, raw_peak.amplitude_m, lines, speed, cfg, g, probe.pid
+                    Peak(
+                        raw_peak.freq_hz,
+                        raw_peak.amplitude_m,
+                        "",
+                        UNEXPLAINED,
+                        math.nan,
+                        g,
+                        probe.pid,
                     )
                 )
-        peaks = merge_peaks(found, cfg, cfg.max_peaks)
+        # Merging looks only at frequencies and amplitudes: label just the peaks it keeps.
+        peaks = tuple(
+            match_peak(p.freq_hz, p.amplitude_m, lines, speed, cfg, p.growth_rate_1_s, p.probe_id)
+            for p in merge_peaks(found, cfg, cfg.max_peaks)
+        )
         vibration = next((p for p in peaks if p.kind != RUNOUT), None)
         dominant = vibration if vibration is not None else (peaks[0] if peaks else None)
         # The component of the zone the speed is in (or next to): on an unstable line or

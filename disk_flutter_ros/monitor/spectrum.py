@@ -10,14 +10,16 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-import scipy.fft
 from numpy.lib.stride_tricks import sliding_window_view
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 
 #: Bins on each side summed for the line amplitude (Hann main lobe: +-2 bins).
 LOBE_BINS = 2
@@ -101,6 +103,164 @@ def band_bins(
     return lo, hi
 
 
+@functools.lru_cache(maxsize=64)
+def _welch_grid(
+    sample_rate_hz: float,
+    n_samples: int,
+    window_s: float,
+    segment_s: float,
+    min_freq_hz: float,
+    max_freq_hz: float,
+) -> tuple[int, int, int, int, int, int] | None:
+    """Welch layout of the newest ``window_s`` of ``n_samples`` samples.
+
+    Returns ``(nperseg, step, nseg, used, lo, hi)`` (segment length, hop, segments, samples
+    used, band bins), or None when there is less than one segment or fewer than five bins.
+    """
+    nperseg = segment_length(sample_rate_hz, segment_s)
+    lo, hi = band_bins(sample_rate_hz, nperseg, min_freq_hz, max_freq_hz)
+    if hi - lo < 4 or n_samples < nperseg:
+        return None
+    step = max(nperseg // 2, 1)
+    n_window = max(round(window_s * sample_rate_hz), nperseg)
+    n = min(n_samples, n_window)
+    nseg = 1 + (n - nperseg) // step
+    used = nperseg + (nseg - 1) * step
+    return nperseg, step, nseg, used, lo, hi
+
+
+#: Segments transformed per FFT call: pocketfft pairs rows (SIMD), and more rows per call
+#: only add cache misses.
+FFT_BATCH = 2
+
+
+class _Scratch:
+    """Reusable input and output arrays of a batch of transforms (fresh large arrays at
+    every call cost page faults, more than the copies they avoid)."""
+
+    def __init__(self) -> None:
+        self._arrays: tuple[FloatArray, npt.NDArray[np.complex128]] | None = None
+
+    def arrays(self, nperseg: int) -> tuple[FloatArray, npt.NDArray[np.complex128]]:
+        if self._arrays is None or self._arrays[0].shape[1] != nperseg:
+            self._arrays = (
+                np.empty((FFT_BATCH, nperseg)),
+                np.empty((FFT_BATCH, nperseg // 2 + 1), dtype=np.complex128),
+            )
+        return self._arrays
+
+
+def _segment_powers(
+    segs: Sequence[FloatArray], nbins: int, scratch: _Scratch | None = None
+) -> list[FloatArray]:
+    """``|rfft(hann * (seg - mean(seg)))|^2`` of each segment, bins ``0..nbins-1``."""
+    nperseg = segs[0].size
+    w, _, _ = _hann(nperseg)
+    buf, spec = (scratch if scratch is not None else _Scratch()).arrays(nperseg)
+    out: list[FloatArray] = []
+    for i in range(0, len(segs), FFT_BATCH):
+        chunk = segs[i : i + FFT_BATCH]
+        k = len(chunk)
+        data = buf[:k]
+        for row, seg in zip(data, chunk, strict=True):
+            np.subtract(seg, seg.mean(), out=row)
+        data *= w
+        X = np.fft.rfft(data, axis=1, out=spec[:k])[:, :nbins]  # = scipy.fft.rfft, bit for bit
+        power = X.real**2
+        power += X.imag**2
+        out.extend(power)
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _band_layout(
+    fs: float, nperseg: int, lo: int, hi: int
+) -> tuple[IntArray, IntArray, tuple[int, int, int, int] | None, FloatArray]:
+    """Lobe sum bounds (indices into the cumulative sum of ``P[a:]``, ``a = lo - LOBE_BINS``
+    clipped at 0), the same bounds as two slices when neither is clipped at an end (the
+    usual case), and the bin frequencies (read-only) of the band ``lo..hi``."""
+    a = max(lo - LOBE_BINS, 0)
+    size = min(hi + LOBE_BINS, nperseg // 2) + 1 - a
+    k = np.arange(lo, hi + 1) - a
+    left = np.maximum(k - LOBE_BINS, 0)
+    right = np.minimum(k + LOBE_BINS + 1, size)
+    slices = None
+    if np.array_equal(left, k - LOBE_BINS) and np.array_equal(right, k + LOBE_BINS + 1):
+        slices = (int(right[0]), int(right[-1]) + 1, int(left[0]), int(left[-1]) + 1)
+    freq = np.arange(lo, hi + 1, dtype=np.float64) * (fs / nperseg)
+    for arr in (left, right, freq):
+        arr.flags.writeable = False
+    return left, right, slices, freq
+
+
+def _row_medians(a: FloatArray, finite: npt.NDArray[np.bool_]) -> list[float]:
+    """``np.median`` of each row of ``a`` (same values: the middle order statistics);
+    ``finite[i]`` False when row i may hold a NaN."""
+    n = a.shape[1]
+    if n == 0:
+        return [float(np.median(r)) for r in a]  # NaN, with numpy's warning
+    h = n // 2
+    if n % 2:
+        out = np.partition(a, h, axis=1)[:, h].tolist()
+    else:
+        part = np.partition(a, (h - 1, h), axis=1)
+        out = ((part[:, h - 1] + part[:, h]) / 2.0).tolist()
+    for i in np.flatnonzero(~finite).tolist():
+        out[i] = float(np.median(a[i]))  # NaN as numpy gives it, if there is one
+    return out
+
+
+def _spectra_from_power(
+    probe_ids: Sequence[str],
+    P: FloatArray,
+    fs: float,
+    nperseg: int,
+    nseg: int,
+    used: int,
+    lo: int,
+    hi: int,
+    end_stamps_ns: Sequence[int],
+    speeds_rpm: Sequence[float],
+) -> list[Spectrum]:
+    """Spectra from the Welch-averaged powers ``P`` (one row each, bins ``0..hi + LOBE``)
+    of windows with the same layout. Their arrays are read-only rows of shared arrays."""
+    _, w_sum, w_energy = _hann(nperseg)
+    left, right, slices, freq = _band_layout(fs, nperseg, lo, hi)
+    Pb = P[:, max(lo - LOBE_BINS, 0) :]
+    csum = np.empty((P.shape[0], Pb.shape[1] + 1))
+    csum[:, 0] = 0.0
+    np.cumsum(Pb, axis=1, out=csum[:, 1:])
+    if slices is not None:
+        r0, r1, l0, l1 = slices
+        lobe = csum[:, r0:r1] - csum[:, l0:l1]
+    else:
+        lobe = csum[:, right] - csum[:, left]
+    amp = 2.0 * np.sqrt(P[:, lo : hi + 1]) / w_sum
+    line = 2.0 * np.sqrt(lobe / (nperseg * w_energy))
+    amp.flags.writeable = False
+    line.flags.writeable = False
+    # A NaN power anywhere in the band makes its total (the last cumulative sum) NaN.
+    noise = _row_medians(amp, np.isfinite(csum[:, -1]))
+    span_ns = round(used * 1e9 / fs)
+    return [
+        Spectrum(
+            probe_id=pid,
+            start_stamp_ns=int(end_ns - span_ns),
+            end_stamp_ns=int(end_ns),
+            speed_rpm=float(speed),
+            resolution_hz=fs / nperseg,
+            segments=int(nseg),
+            freq_hz=freq,
+            amplitude_m=amp[i],
+            line_amplitude_m=line[i],
+            noise_floor_m=noise[i],
+        )
+        for i, (pid, end_ns, speed) in enumerate(
+            zip(probe_ids, end_stamps_ns, speeds_rpm, strict=True)
+        )
+    ]
+
+
 def welch_spectrum(
     probe_id: str,
     samples: FloatArray,
@@ -138,49 +298,163 @@ def welch_spectrum(
         five bins at this sample rate.
     """
     fs = float(sample_rate_hz)
-    nperseg = segment_length(fs, segment_s)
-    lo, hi = band_bins(fs, nperseg, min_freq_hz, max_freq_hz)
-    if hi - lo < 4 or samples.size < nperseg:
+    grid = _welch_grid(fs, samples.size, window_s, segment_s, min_freq_hz, max_freq_hz)
+    if grid is None:
         return None
-    step = max(nperseg // 2, 1)
-    n_window = max(round(window_s * fs), nperseg)
-    n = min(samples.size, n_window)
-    nseg = 1 + (n - nperseg) // step
-    used = nperseg + (nseg - 1) * step
+    nperseg, step, nseg, used, lo, hi = grid
     data = samples[samples.size - used :]
     segs = sliding_window_view(data, nperseg)[::step]
-    w, w_sum, w_energy = _hann(nperseg)
-    detrended = segs - segs.mean(axis=1, keepdims=True)
-    detrended *= w
     # Only the bins of the band (plus the lobe) are needed, but a full rfft is cheapest.
-    X = scipy.fft.rfft(detrended, axis=1, overwrite_x=True, workers=1)
-    a, b = max(lo - LOBE_BINS, 0), min(hi + LOBE_BINS, X.shape[1] - 1)
-    Xb = X[:, : b + 1]
-    P = np.mean(Xb.real**2 + Xb.imag**2, axis=0)
-    Pb = P[a : b + 1]
-    csum = np.concatenate(([0.0], np.cumsum(Pb)))
-    k = np.arange(lo, hi + 1) - a
-    left = np.maximum(k - LOBE_BINS, 0)
-    right = np.minimum(k + LOBE_BINS + 1, Pb.size)
-    lobe = csum[right] - csum[left]
-    amp = 2.0 * np.sqrt(P[lo : hi + 1]) / w_sum
-    line = 2.0 * np.sqrt(lobe / (nperseg * w_energy))
-    freq = np.arange(lo, hi + 1, dtype=np.float64) * (fs / nperseg)
-    for arr in (amp, line, freq):
-        arr.flags.writeable = False
-    start = int(end_stamp_ns - round(used * 1e9 / fs))
-    return Spectrum(
-        probe_id=probe_id,
-        start_stamp_ns=start,
-        end_stamp_ns=int(end_stamp_ns),
-        speed_rpm=float(speed_rpm),
-        resolution_hz=fs / nperseg,
-        segments=int(nseg),
-        freq_hz=freq,
-        amplitude_m=amp,
-        line_amplitude_m=line,
-        noise_floor_m=float(np.median(amp)),
-    )
+    nbins = min(hi + LOBE_BINS, nperseg // 2) + 1
+    P = np.mean(np.array(_segment_powers(list(segs), nbins)), axis=0)
+    return _spectra_from_power(
+        [probe_id], P[None, :], fs, nperseg, nseg, used, lo, hi, [end_stamp_ns], [speed_rpm]
+    )[0]
+
+
+class WelchEstimator:
+    """The Welch segments of one stream, each transformed once (see :func:`welch_spectra`).
+
+    Successive windows of a stream overlap, and so do their 50 %-overlapping segments:
+    a segment that starts at the same sample as one of an earlier window has the same
+    power spectrum, so it is kept (keyed by the absolute index of its first sample) and
+    reused instead of being transformed again.
+    """
+
+    def __init__(self) -> None:
+        self._layout: tuple[object, ...] | None = None
+        self._powers: dict[int, FloatArray] = {}
+        self._scratch = _Scratch()
+
+    def clear(self) -> None:
+        """Forget every kept segment."""
+        self._layout = None
+        self._powers.clear()
+
+    def spectrum(
+        self,
+        probe_id: str,
+        samples: FloatArray,
+        end_index: int,
+        epoch: int,
+        sample_rate_hz: float,
+        end_stamp_ns: int,
+        speed_rpm: float,
+        window_s: float,
+        segment_s: float,
+        min_freq_hz: float,
+        max_freq_hz: float,
+    ) -> Spectrum | None:
+        """:func:`welch_spectrum` of ``samples``, whose last sample has the absolute
+        index ``end_index - 1`` in numbering ``epoch`` (see :class:`SpectrumRequest`)."""
+        request = SpectrumRequest(
+            self, probe_id, samples, end_index, epoch, sample_rate_hz, end_stamp_ns, speed_rpm
+        )
+        return welch_spectra([request], window_s, segment_s, min_freq_hz, max_freq_hz)[0]
+
+
+class SpectrumRequest(NamedTuple):
+    """One window for :func:`welch_spectra`.
+
+    ``samples`` are the stream's newest samples (oldest first); the last one has the
+    absolute index ``end_index - 1``. The caller numbers the samples of a stream and
+    changes ``epoch`` whenever the numbering restarts or the data of an index may differ
+    (a buffer restart, another sample rate); the estimator's kept segments are then
+    dropped.
+    """
+
+    estimator: WelchEstimator
+    probe_id: str
+    samples: FloatArray
+    end_index: int
+    epoch: int
+    sample_rate_hz: float
+    end_stamp_ns: int
+    speed_rpm: float
+
+
+def welch_spectra(
+    requests: Sequence[SpectrumRequest],
+    window_s: float,
+    segment_s: float,
+    min_freq_hz: float,
+    max_freq_hz: float,
+) -> list[Spectrum | None]:
+    """:func:`welch_spectrum` of each request's samples (same values), computed together.
+
+    Each request's estimator keeps the segment powers of its stream, so only the segments
+    not seen in an earlier window are transformed; the new segments of all the requests
+    are transformed together, and the windows of the same layout are scaled, summed and
+    searched for medians as one array. Each request needs its own estimator (the
+    estimators of one call must not be in use elsewhere at the same time).
+    """
+    if len({id(r.estimator) for r in requests}) != len(requests):
+        raise ValueError("each request needs its own WelchEstimator")
+    out: list[Spectrum | None] = [None] * len(requests)
+    # 1. Layouts, and the segments each window still lacks.
+    todo: dict[tuple[int, int], list[tuple[WelchEstimator, int, FloatArray]]] = {}
+    groups: dict[tuple[float, int, int, int, int, int], list[tuple[int, list[int]]]] = {}
+    for i, r in enumerate(requests):
+        fs = float(r.sample_rate_hz)
+        samples = r.samples
+        grid = _welch_grid(fs, samples.size, window_s, segment_s, min_freq_hz, max_freq_hz)
+        if grid is None:
+            continue
+        nperseg, step, nseg, used, lo, hi = grid
+        nbins = min(hi + LOBE_BINS, nperseg // 2) + 1
+        est = r.estimator
+        layout = (r.epoch, fs, nperseg, step, nbins)
+        powers = est._powers
+        if layout != est._layout:
+            est._layout = layout
+            powers.clear()
+        first = r.end_index - used  # absolute index of the window's first sample
+        starts = [first + j * step for j in range(nseg)]
+        for key in [s for s in powers if s < first]:
+            del powers[key]  # segments before the window are never used again
+        base = samples.size - used
+        for j, s in enumerate(starts):
+            if s not in powers:
+                seg = samples[base + j * step : base + j * step + nperseg]
+                todo.setdefault((nperseg, nbins), []).append((est, s, seg))
+        groups.setdefault((fs, nperseg, nseg, used, lo, hi), []).append((i, starts))
+    # 2. One transform of every new segment of the same length.
+    for (_, nbins), segs in todo.items():
+        new = _segment_powers([seg for *_, seg in segs], nbins, segs[0][0]._scratch)
+        for row, (est, s, _) in enumerate(segs):
+            est._powers[s] = new[row]
+    # 3. Average and scale the windows of each layout together.
+    for (fs, nperseg, nseg, used, lo, hi), members in groups.items():
+        nbins = min(hi + LOBE_BINS, nperseg // 2) + 1
+        P = np.empty((len(members), nbins))
+        for row, (i, starts) in enumerate(members):
+            powers = requests[i].estimator._powers
+            # np.mean over the segments: the same additions in the same order.
+            acc = P[row]
+            acc[...] = powers[starts[0]]
+            for s in starts[1:]:
+                acc += powers[s]
+        P /= nseg
+        reqs = [requests[i] for i, _ in members]
+        specs = _spectra_from_power(
+            [r.probe_id for r in reqs],
+            P,
+            fs,
+            nperseg,
+            nseg,
+            used,
+            lo,
+            hi,
+            [r.end_stamp_ns for r in reqs],
+            [r.speed_rpm for r in reqs],
+        )
+        for (i, _), spec in zip(members, specs, strict=True):
+            out[i] = spec
+    return out
+
+
+#: Offsets of the three bins of the peak interpolation.
+_AROUND = np.array([[-1], [0], [1]])
 
 
 def find_peaks(
@@ -197,28 +471,89 @@ def find_peaks(
     list of RawPeak
         At most ``max_peaks``, strongest first.
     """
-    a = spec.amplitude_m
-    n = a.size
-    if n < 3:
-        return []
-    pad = np.concatenate((np.full(LOBE_BINS, -np.inf), a, np.full(LOBE_BINS, -np.inf)))
-    windows = sliding_window_view(pad, 2 * LOBE_BINS + 1)
-    is_max = (a >= windows.max(axis=1)) & (a > pad[LOBE_BINS - 1 : LOBE_BINS - 1 + n])
-    threshold = peak_snr * spec.noise_floor_m
-    cand = np.flatnonzero(
-        is_max & (a >= threshold) & (a > 0) & (spec.line_amplitude_m >= min_peak_amplitude_m)
-    )
-    if cand.size == 0:
-        return []
-    order = cand[np.argsort(spec.line_amplitude_m[cand])[::-1]][:max_peaks]
-    la = np.log(np.maximum(a, TINY_M))
-    out = []
-    for k in order:
-        delta = 0.0
-        if 0 < k < n - 1:
-            denom = la[k - 1] - 2.0 * la[k] + la[k + 1]
-            if denom < 0:
-                delta = float(np.clip(0.5 * (la[k - 1] - la[k + 1]) / denom, -0.5, 0.5))
-        f = float(spec.freq_hz[k]) + delta * spec.resolution_hz
-        out.append(RawPeak(f, float(spec.line_amplitude_m[k]), int(k)))
+    return find_peaks_many([spec], peak_snr, min_peak_amplitude_m, max_peaks)[0]
+
+
+def find_peaks_many(
+    spectra: Sequence[Spectrum], peak_snr: float, min_peak_amplitude_m: float, max_peaks: int
+) -> list[list[RawPeak]]:
+    """:func:`find_peaks` of each spectrum (same results); spectra with the same number
+    of bins are searched as one array."""
+    out: list[list[RawPeak]] = [[] for _ in spectra]
+    by_size: dict[int, list[int]] = {}
+    for i, spec in enumerate(spectra):
+        if spec.amplitude_m.size >= 3:
+            by_size.setdefault(spec.amplitude_m.size, []).append(i)
+    for n, members in by_size.items():
+        group = [spectra[i] for i in members]
+        for i, peaks in zip(
+            members,
+            _find_peaks_rows(group, n, peak_snr, min_peak_amplitude_m, max_peaks),
+            strict=True,
+        ):
+            out[i] = peaks
+    return out
+
+
+def _find_peaks_rows(
+    group: Sequence[Spectrum],
+    n: int,
+    peak_snr: float,
+    min_peak_amplitude_m: float,
+    max_peaks: int,
+) -> list[list[RawPeak]]:
+    """:func:`find_peaks` of spectra with ``n`` bins each (n >= 3)."""
+    m = len(group)
+    a = np.stack([s.amplitude_m for s in group])
+    line = np.stack([s.line_amplitude_m for s in group])
+    thresholds = [peak_snr * s.noise_floor_m for s in group]
+    # The few bins strong enough first, then the local-maximum test on those only.
+    strong = a >= np.array(thresholds)[:, None]
+    strong &= line >= min_peak_amplitude_m
+    if not all(t > 0 for t in thresholds):
+        strong &= a > 0
+    rows, cols = np.nonzero(strong)
+    out: list[list[RawPeak]] = [[] for _ in group]
+    if rows.size == 0:
+        return out
+    # Largest of the five bins around it (ties allowed) and above its left neighbour;
+    # bins beyond the ends count as -inf. Column c of ``a`` is column c + 2 of ``pad``.
+    pad = np.full((m, n + 2 * LOBE_BINS), -np.inf)
+    pad[:, LOBE_BINS : LOBE_BINS + n] = a
+    v = a[rows, cols]
+    is_max = v > pad[rows, cols + 1]
+    is_max &= v >= pad[rows, cols]
+    is_max &= v >= pad[rows, cols + 3]
+    is_max &= v >= pad[rows, cols + 4]
+    rows, cols = rows[is_max], cols[is_max]
+    if rows.size == 0:
+        return out
+    # Strongest first (by line amplitude) in each spectrum, as many as allowed.
+    bounds = np.searchsorted(rows, np.arange(m + 1)).tolist()
+    chosen: list[tuple[int, IntArray]] = []
+    for r in range(m):
+        cand = cols[bounds[r] : bounds[r + 1]]
+        if cand.size:
+            chosen.append((r, cand[np.argsort(line[r, cand])[::-1]][:max_peaks]))
+    R = np.repeat([r for r, _ in chosen], [k.size for _, k in chosen])
+    K = np.concatenate([k for _, k in chosen])
+    # Gaussian interpolation on the log amplitudes of the three bins around each peak
+    # (an edge bin has no interpolation: its out-of-range neighbours are never used).
+    idx = np.minimum(K + _AROUND, n - 1)
+    la_m, la_0, la_p = np.log(np.maximum(a[R, idx], TINY_M)).tolist()
+    amps = line[R, K].tolist()
+    j = 0
+    for r, k_arr in chosen:
+        spec = group[r]
+        freq, res = spec.freq_hz, spec.resolution_hz
+        peaks = out[r]
+        for k in k_arr.tolist():
+            delta = 0.0
+            if 0 < k < n - 1:
+                lm, l0, lp = la_m[j], la_0[j], la_p[j]
+                denom = lm - 2.0 * l0 + lp
+                if denom < 0:
+                    delta = min(max(0.5 * (lm - lp) / denom, -0.5), 0.5)
+            peaks.append(RawPeak(float(freq[k]) + delta * res, amps[j], k))
+            j += 1
     return out

@@ -26,6 +26,8 @@ def as_stamp(v: object) -> int | None:
     Integers (Python or numpy) and finite integral-valued floats are accepted; booleans,
     NaN, negative or absurdly large values are not.
     """
+    if type(v) is int:  # the usual case, first (bool is not int by type)
+        return v if 0 <= v < MAX_STAMP_NS else None
     if isinstance(v, bool):
         return None
     finite_float = isinstance(v, float | np.floating) and math.isfinite(float(v))
@@ -37,6 +39,8 @@ def as_stamp(v: object) -> int | None:
 
 def as_float(v: object) -> float | None:
     """``v`` as a float if it is a real number (not a bool), else None."""
+    if type(v) is float:  # the usual case, first
+        return v
     if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
         return None
     try:
@@ -55,6 +59,29 @@ def speed_problem(speed_rpm: object, config: MonitorConfig) -> str | None:
 
 def rate_problem(sample_rate_hz: object, config: MonitorConfig) -> str | None:
     """Why a sample rate (Hz) cannot be used, or None if it can."""
+    key = (
+        sample_rate_hz,
+        config.max_sample_rate_hz,
+        config.segment_s,
+        config.min_freq_hz,
+        config.max_freq_hz,
+    )
+    if type(sample_rate_hz) is float and key in _GOOD_RATES:
+        return None  # checked before with the same settings (frames repeat their rate)
+    problem = _rate_problem(sample_rate_hz, config)
+    if problem is None and type(sample_rate_hz) is float:
+        if len(_GOOD_RATES) >= _GOOD_RATES_MAX:
+            _GOOD_RATES.clear()
+        _GOOD_RATES.add(key)
+    return problem
+
+
+#: (rate, settings) found valid by :func:`rate_problem` (bounded; only exact floats).
+_GOOD_RATES: set[tuple[object, float, float, float, float]] = set()
+_GOOD_RATES_MAX = 256
+
+
+def _rate_problem(sample_rate_hz: object, config: MonitorConfig) -> str | None:
     fs = as_float(sample_rate_hz)
     if fs is None or not math.isfinite(fs) or fs <= 0 or fs > config.max_sample_rate_hz:
         return (
@@ -84,11 +111,13 @@ def sample_problems(
         return None, {"samples": f"samples must be a 1-D array, got shape {x.shape}"}
     if x.size == 0:
         return None, {"empty": "empty frame"}
-    finite = np.isfinite(x)
-    if not finite.all():
-        bad = int(x.size - np.count_nonzero(finite))
+    # One pass each for the largest and the smallest sample: both are finite exactly when
+    # every sample is (NaN propagates, inf is inf), and they give the peak |x|.
+    hi, lo = float(x.max()), float(x.min())
+    if not (math.isfinite(hi) and math.isfinite(lo)):
+        bad = int(x.size - np.count_nonzero(np.isfinite(x)))
         return None, {"nan": f"{bad} of {x.size} samples are NaN/inf"}
-    peak = float(np.max(np.abs(x)))
+    peak = max(hi, -lo)
     if peak >= config.saturation_m:
         return None, {
             "saturated": f"saturated: |x| reached {peak:.3g} m (range {config.saturation_m:g} m)"

@@ -235,22 +235,22 @@ def replay(
         except BagError as exc:
             result.errors.append(str(exc))
             present = {}
+        kinds: dict[str, str] = {}  # topic -> its last name component
         for topic, _type, log_ns, msg in _messages(reader, result):
-            if t_first is None:
+            if next_update is None:
                 t_first = log_ns
                 collector = _Collector(result, log_ns, fmap)
                 next_update = log_ns + period
-            assert collector is not None and next_update is not None
-            while log_ns >= next_update:
-                collector.add(monitor.update(next_update))
-                next_update += period
+            if log_ns >= next_update:
+                assert collector is not None
+                while log_ns >= next_update:
+                    collector.add(monitor.update(next_update))
+                    next_update += period
             t_last = log_ns
-            name = topic.rsplit("/", 1)[-1]
-            if name == SPEED_TOPIC:
-                monitor.on_speed(_stamp(msg), float(msg.speed_rpm))
-            elif name == SPEED_RPM_TOPIC:
-                monitor.on_speed(log_ns, float(msg.data))
-            elif name == PROBE_TOPIC:
+            name = kinds.get(topic)
+            if name is None:
+                name = kinds[topic] = topic.rsplit("/", 1)[-1]
+            if name == PROBE_TOPIC:
                 monitor.on_probe_frame(
                     msg.probe_id,
                     _stamp(msg),
@@ -259,6 +259,10 @@ def replay(
                     float(msg.radius_m),
                     float(msg.angle_rad),
                 )
+            elif name == SPEED_TOPIC:
+                monitor.on_speed(_stamp(msg), float(msg.speed_rpm))
+            elif name == SPEED_RPM_TOPIC:
+                monitor.on_speed(log_ns, float(msg.data))
         result.errors += [str(d) for d in reader.damages]
         for topic, n in reader.counts.items():
             c = result.message_counts.setdefault(topic, {"present": 0, "analysed": 0})
