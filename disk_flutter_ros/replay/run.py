@@ -264,6 +264,7 @@ def replay(
             elif name == SPEED_RPM_TOPIC:
                 monitor.on_speed(log_ns, float(msg.data))
         result.errors += [str(d) for d in reader.damages]
+        result.errors += _missing_inputs(path, reader.counts)
         for topic, n in reader.counts.items():
             c = result.message_counts.setdefault(topic, {"present": 0, "analysed": 0})
             c["analysed"] += n
@@ -276,6 +277,31 @@ def replay(
         collector.finish(t_last)
         result.duration_s = (t_last - (t_first if t_first is not None else t_last)) / NS
     return result
+
+
+def _missing_inputs(path: str | Path, counts: dict[str, int]) -> list[str]:
+    """Errors naming the file and the input topic it has no messages of."""
+    names = {t.rsplit("/", 1)[-1]: t for t in counts if counts[t] > 0}
+    ns = next(
+        (
+            t.rsplit("/", 1)[0]
+            for t in counts
+            if t.rsplit("/", 1)[-1] in (SPEED_TOPIC, SPEED_RPM_TOPIC, PROBE_TOPIC)
+        ),
+        "/saw1",
+    )
+    out = []
+    if SPEED_TOPIC not in names and SPEED_RPM_TOPIC not in names:
+        out.append(
+            f"{path}: no speed messages: topic {ns}/{SPEED_TOPIC} is missing "
+            "(the replay read STALE throughout)"
+        )
+    if PROBE_TOPIC not in names:
+        out.append(
+            f"{path}: no probe frames: topic {ns}/{PROBE_TOPIC} is missing "
+            "(the replay read STALE throughout)"
+        )
+    return out
 
 
 def _messages(reader: BagReader, result: ReplayResult) -> Iterable[tuple[str, str, int, Any]]:
