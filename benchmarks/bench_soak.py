@@ -4,15 +4,23 @@ The shift: the default disk, six 10-minute cycles (``CYCLE`` below) of idling at
 a 1 MPa cut, a push to 1395 rpm (close to the first critical speed, 1410 rpm: the monitor
 warns), back to 1250 rpm (in the stable window 750-1360 rpm), a 1.5 MPa cut there, and
 back to 1055 rpm. Two of the default probes at 10 kHz (not four at 20 kHz: it keeps the
-run to a few minutes and the bag to about 330 MB), 1000-sample frames, speed at 50 Hz,
+run to a few minutes and the bag to about 270 MB), 1000-sample frames, speed at 50 Hz,
 seed 1, written by the simulator as ``disk-flutter sim --out`` does, in a temporary
 directory (removed at the end) by a child process, so the replay's memory is its own.
 
 The replay is the real one (``disk_flutter_ros.replay.replay``, the node's Monitor),
 with ``Monitor.update`` wrapped to time each call and to sample the process memory. It
-prints, for the first and the last 5 minutes of bag time: the peak RSS, the median / p99
-/ max time of one update, and the replay's wall time per bag second; then the messages
-written vs present vs analysed per topic (all must match) and the damages (none).
+prints, for the first and the last 5 minutes of bag time, and for the first 5 minutes of
+the last cycle (the same work as the first window):
+
+- the peak RSS;
+- the mean / p99 / max time of one update (the mean, not the median: an update that
+  recomputes the spectra costs ten times one that does not, and half of them do);
+- the replay's wall time per bag second;
+
+then the deep size of the Monitor's state after 5 minutes and at the end, and of the
+replay's collected findings; the messages written vs present vs analysed per topic (all
+must match); the time spent in each state, the not-OK episodes and the damages (none).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_soak.py [--minutes 60]
         [--keep DIR]
@@ -22,6 +30,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import resource
 import shutil
 import subprocess
@@ -128,7 +138,7 @@ def window_stats(
     return {
         "updates": int(sel.sum()),
         "peak_rss_mb": float(rss[sel].max()) / 1024.0,
-        "update_median_ms": float(np.median(d)),
+        "update_mean_ms": float(np.mean(d)),
         "update_p99_ms": float(np.percentile(d, 99)),
         "update_max_ms": float(d.max()),
         "wall_ms_per_bag_s": float((w[-1] - w[0]) / max(t_s[sel][-1] - t_s[sel][0], 1e-9)) * 1e3,
@@ -208,6 +218,10 @@ def main(argv: list[str] | None = None) -> int:
         end = float(t_s[-1])
         first = window_stats(t_s, dt, wall, mem, 0.0, WINDOW_S)
         last = window_stats(t_s, dt, wall, mem, end - WINDOW_S, end + 1.0)
+        # The same 5 minutes of the shift cycle as the first window, in the last cycle: the
+        # same work (the last 5 minutes are another part of the cycle).
+        cyc0 = math.floor((end - 1.0) / CYCLE_S) * CYCLE_S
+        same = window_stats(t_s, dt, wall, mem, cyc0, cyc0 + WINDOW_S) if cyc0 > 0 else None
 
         size_mb = bag.stat().st_size / 1e6
         print(
@@ -225,19 +239,30 @@ def main(argv: list[str] | None = None) -> int:
             f"5 min, {monitor_last / 1e6:.2f} MB at the end; the replay's collected findings "
             f"(timeline + spectrogram for the report): {collected / 1e6:.1f} MB at the end"
         )
-        for name, w in (("first 5 min", first), ("last 5 min ", last)):
+        rows = [("first 5 min", first), ("last 5 min ", last)]
+        if same is not None:
+            rows.append((f"{cyc0 / 60:.0f}-{(cyc0 + WINDOW_S) / 60:.0f} min", same))
+        for name, w in rows:
             print(
-                f"  {name}: peak RSS {w['peak_rss_mb']:.1f} MB, update median "
-                f"{w['update_median_ms']:.2f} ms, p99 {w['update_p99_ms']:.2f} ms, max "
+                f"  {name}: peak RSS {w['peak_rss_mb']:.1f} MB, update mean "
+                f"{w['update_mean_ms']:.2f} ms, p99 {w['update_p99_ms']:.2f} ms, max "
                 f"{w['update_max_ms']:.1f} ms, replay {w['wall_ms_per_bag_s']:.1f} ms per bag s "
                 f"({w['updates']} updates)"
             )
         print(
             f"  last / first: peak RSS {last['peak_rss_mb'] / first['peak_rss_mb']:.3f}, "
-            f"median update {last['update_median_ms'] / first['update_median_ms']:.2f}, "
+            f"mean update {last['update_mean_ms'] / first['update_mean_ms']:.2f}, "
             f"replay time {last['wall_ms_per_bag_s'] / first['wall_ms_per_bag_s']:.2f} "
             "(flat: 1.0)"
         )
+        if same is not None:
+            print(
+                f"  same part of the last cycle / first: mean update "
+                f"{same['update_mean_ms'] / first['update_mean_ms']:.2f}, p99 "
+                f"{same['update_p99_ms'] / first['update_p99_ms']:.2f}, replay time "
+                f"{same['wall_ms_per_bag_s'] / first['wall_ms_per_bag_s']:.2f}; load average "
+                f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (timings are wall clock)"
+            )
         ok = True
         for topic in sorted(set(written) | set(result.message_counts)):
             c = result.message_counts.get(topic, {"present": 0, "analysed": 0})

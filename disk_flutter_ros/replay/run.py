@@ -20,7 +20,7 @@ import numpy as np
 from ..bag import BagError, BagReader
 from ..monitor import Assessment, Monitor, MonitorConfig
 from ..solver.flutter_map import FlutterMap
-from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC
+from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, STATE_LEVEL, State
 
 NS = 1_000_000_000
 #: Spectrogram rows keep the band up to this frequency (Hz).
@@ -162,8 +162,9 @@ class _Collector:
         elif not inside and self.zone_open is not None:
             self.zone_open["t_leave_s"] = t
             self.zone_open = None
-        if self.zone_open is not None and a.level > _LEVEL[self.zone_open["max_state"]]:
-            self.zone_open["max_state"] = a.state.value
+        zone = self.zone_open
+        if zone is not None and a.level > STATE_LEVEL[State(zone["max_state"])]:
+            zone["max_state"] = a.state.value
 
     def _spectrum(self, a: Assessment, t: float) -> None:
         s = a.spectrum
@@ -196,17 +197,6 @@ class _Collector:
                     "rms_error_hz": float(np.sqrt(np.mean(e * e))),
                 }
             )
-
-
-_LEVEL = {
-    "OK": 0,
-    "APPROACHING": 1,
-    "RESONANCE": 1,
-    "FLUTTER": 2,
-    "LOCKED_IN": 2,
-    "SENSOR_FAULT": 2,
-    "STALE": 3,
-}
 
 
 def _stamp(msg: Any) -> int:
