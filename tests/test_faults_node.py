@@ -122,12 +122,9 @@ def test_stamps_far_in_the_future(map_file, tmp_path):
     for name in FUTURE:
         r = found[name]
         assert r["not_ok_seen"] and r["named"], (name, r, timeline(sts, t0))
-    if not all(found[n]["recovered"] for n in FUTURE):
-        pytest.xfail(
-            "Monitor bug: a frame/speed stamped far ahead is accepted and becomes the newest "
-            "stamp, so every later good one is rejected as out-of-order until the clock "
-            "catches up (1 h here): " + str({n: found[n]["states"] for n in FUTURE})
-        )
+        # Refused without moving the stream's ordering: the good data after it is taken.
+        assert r["recovered"], (name, r["states"], timeline(sts, t0))
+    assert any("ahead of the clock: refused" in s.message for s in sts)
 
 
 def test_probe_id_never_configured(map_file, tmp_path):
@@ -135,10 +132,6 @@ def test_probe_id_never_configured(map_file, tmp_path):
     while they come, and the node must recover once they stop."""
     sts, schedule = run_faults(101, ["unconfigured_probe"], map_file, tmp_path)
     r = fault_findings(sts, schedule)["unconfigured_probe"]
-    if r["ok_while_bad"] or not r["recovered"]:
-        pytest.xfail(
-            "Monitor bug: with expected_probes set, an unknown probe id is learned (reads OK "
-            "while it sends) and, once it stops, keeps the monitor STALE for good: "
-            + str(r["states"])
-        )
+    assert not r["ok_while_bad"] and r["recovered"], r["states"]
+    assert any("probe p9: not in expected_probes (p0, p1): ignored" in s.message for s in sts)
     assert_faults_handled(sts, schedule, ["unconfigured_probe"])

@@ -176,3 +176,45 @@ def test_too_many_probes_is_bounded_and_reported():
     assert len(mon._probes) == 2
     assert any("more than max_probes = 2" in x for x in a.faults)
     assert a.state is State.SENSOR_FAULT
+
+
+def test_a_stamp_far_in_the_future_is_refused_and_does_not_lock_the_stream_out():
+    for source in ("probe", "speed"):
+        mon, f = _running()
+        future = f.t_ns + 3600 * NS
+        if source == "probe":
+            mon.on_probe_frame("p1", future, f.fs, 1e-6 * np.ones(100))
+        else:
+            mon.on_speed(future, SPEED)
+        a = mon.update(f.t_ns)
+        assert a.state is State.SENSOR_FAULT
+        name = "probe p1" if source == "probe" else "speed"
+        text = f"{name}: data stamped 3600.0 s ahead of the clock: refused"
+        assert text in a.faults, a.faults
+        # The good data that follows is taken: no out-of-order lock-out, OK again.
+        out = f.run(4.0)
+        assert not any("out-of-order" in x for x in out[-1].faults)
+        assert out[-1].state is State.OK, out[-1].message
+
+
+def test_a_stamp_ahead_by_less_than_the_timeout_is_taken():
+    mon, f = _running(probes=("p0",))
+    ahead = f.t_ns + NS // 2  # 0.5 s ahead, timeout 1 s
+    mon.on_speed(ahead, SPEED)
+    assert not any("ahead" in x for x in mon.update(f.t_ns).faults)
+
+
+def test_unconfigured_probe_id_is_refused_and_never_learned():
+    mon, f = _running(expected_probes=("p0", "p1"))
+    x = 1e-6 * np.random.default_rng(1).standard_normal(200)
+    for i in range(3):
+        mon.on_probe_frame("p9", f.t_ns + i, f.fs, x)
+        for j in range(20):  # a flood of random ids stays one bounded fault
+            mon.on_probe_frame(f"rnd{i}-{j}", f.t_ns, f.fs, x)
+    a = mon.update(f.t_ns + 1)
+    assert a.state is State.SENSOR_FAULT
+    assert any("not in expected_probes (p0, p1): ignored" in x for x in a.faults), a.faults
+    assert len(a.faults) == 1, a.faults
+    assert set(mon._probes) == {"p0", "p1"}
+    out = f.run(4.0)  # p9 stopped: OK again, never STALE on its account
+    assert out[-1].state is State.OK, out[-1].message

@@ -131,3 +131,20 @@ def test_no_lock_in_when_the_frequency_follows_a_line():
     mon = Monitor(toy_map(), fast_config())
     out = Feeder(mon, _locked_signal(ZONE_FREQ), lambda t: 2000.0 + rate * t).run(5.0)
     assert any(a.state is State.LOCKED_IN for a in out)
+
+
+def test_no_lock_in_far_from_the_zone():
+    """A steady line at the zone's frequency while the speed moves 1000 rpm below the zone
+    is not lock-in (found by the soak: false LOCKED_IN at ~1330 rpm); the same vibration
+    while the speed moves next to the zone is."""
+    rate = 30.0
+    far = 1000.0  # 1000 rpm below the zone 2000-2100 rpm: far beyond margin + hysteresis
+    mon = Monitor(toy_map(), fast_config())
+    out = Feeder(mon, _locked_signal(ZONE_FREQ), lambda t: far + rate * t).run(5.0)
+    assert not any(a.locked_in or a.state is State.LOCKED_IN for a in out)
+    # Control: ending just below the zone (within approach margin + hysteresis) locks in.
+    cfg = fast_config()
+    end = 2000.0 - 0.5 * (cfg.approach_margin_rpm + cfg.hysteresis_rpm)
+    mon = Monitor(toy_map(), cfg)
+    out = Feeder(mon, _locked_signal(ZONE_FREQ), lambda t: end - rate * (5.0 - t)).run(5.0)
+    assert any(a.state is State.LOCKED_IN for a in out)

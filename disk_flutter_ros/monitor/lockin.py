@@ -5,9 +5,10 @@ linear line would then follow the speed once the zone is left. When the limit cy
 persists (lock-in) the frequency stays put instead. Detected over ``lockin_window_s`` of
 data time: the speed varied by at least ``lockin_min_speed_change_rpm`` while every
 dominant (non-runout) peak of the window stayed within ``lockin_max_spread_hz`` and on a
-flutter zone's frequency (match tolerance). Once locked, it holds while the dominant
-stays within the match tolerance of the locked frequency. The window must hold at least
-three spectra spanning at least half of it.
+flutter zone's frequency (match tolerance), and the speed came within
+``approach_margin_rpm + hysteresis_rpm`` of that zone in the window. Once locked, it
+holds while the dominant stays within the match tolerance of the locked frequency. The
+window must hold at least three spectra spanning at least half of it.
 """
 
 from __future__ import annotations
@@ -82,8 +83,15 @@ class LockInDetector:
             self._dominant.clear()
         self._dominant.append(stamp_ns, freq_hz)
 
-    def _zone_for(self, freq_hz: float, speed_rpm: float) -> Zone | None:
-        """The zone whose frequency band matches ``freq_hz``, nearest to ``speed_rpm``."""
+    def _zone_for(self, freq_hz: float, speeds_rpm: np.ndarray) -> tuple[Zone | None, float]:
+        """The zone whose frequency band matches ``freq_hz``, nearest to the window's speeds.
+
+        Returns the zone (None if no band matches) and how close (rpm) the speed of the
+        window came to it (0 inside it); (None, inf) without speeds.
+        """
+        if not speeds_rpm.size:
+            return None, math.inf
+        s_lo, s_hi = float(speeds_rpm.min()), float(speeds_rpm.max())
         best: tuple[float, Zone] | None = None
         for z in self._zones:
             # Distance to the band of frequencies the zone's eigenvalue takes across it.
@@ -91,10 +99,11 @@ class LockInDetector:
             lo, hi = min(fs), max(fs)
             if max(lo - freq_hz, freq_hz - hi, 0.0) > self._cfg.match_tolerance(z.frequency_hz):
                 continue
-            away = max(z.start_rpm - speed_rpm, speed_rpm - z.end_rpm, 0.0)
+            # Gap between the window's speed range [lo, hi] and the zone.
+            away = max(z.start_rpm - s_hi, s_lo - z.end_rpm, 0.0)
             if best is None or away < best[0]:
                 best = (away, z)
-        return None if best is None else best[1]
+        return (None, math.inf) if best is None else (best[1], best[0])
 
     def evaluate(
         self, speed_stamps_ns: np.ndarray, speed_rpm: np.ndarray, strong: bool = False
@@ -129,8 +138,7 @@ class LockInDetector:
         if enough and bool(np.all(np.isfinite(f))):
             spread = float(f.max() - f.min())
             f_med = float(np.median(f))
-            speed_now = float(speeds[-1]) if speeds.size else math.nan
-            zone = self._zone_for(f_med, speed_now)
+            zone, away = self._zone_for(f_med, speeds)
             # Locked in: the speed changed but the vibration stayed on the zone's frequency,
             # or the speed has not got out of the zone for the whole window (the drive
             # cannot pull the saw through).
@@ -145,7 +153,11 @@ class LockInDetector:
                 and held.size > 0
                 and bool(np.all((held >= zone.start_rpm) & (held <= zone.end_rpm)))
             )
-            moved = math.isfinite(change) and change >= self._cfg.lockin_min_speed_change_rpm
+            # "Moved" counts only next to the zone: a lock-in holds the saw in or by its
+            # zone, and a steady line far from any zone is some other vibration.
+            cfg = self._cfg
+            near = away <= cfg.approach_margin_rpm + cfg.hysteresis_rpm
+            moved = near and math.isfinite(change) and change >= cfg.lockin_min_speed_change_rpm
             entry = (
                 zone is not None and spread <= self._cfg.lockin_max_spread_hz and (moved or stuck)
             )

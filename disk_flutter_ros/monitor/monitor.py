@@ -59,8 +59,10 @@ FLAT_MIN_SAMPLES = 16
 #: matching tolerance.
 LINE_SPEED_STEP_RPM = 0.5
 
-_FRAME_KINDS = frozenset({"stamp", "samples", "empty", "nan", "saturated", "rate", "order"})
-_SPEED_KINDS = frozenset({"stamp", "value", "order"})
+_FRAME_KINDS = frozenset(
+    {"stamp", "samples", "empty", "nan", "saturated", "rate", "order", "ahead"}
+)
+_SPEED_KINDS = frozenset({"stamp", "value", "order", "ahead"})
 
 
 @dataclass
@@ -192,6 +194,10 @@ class Monitor:
         if problem is not None:
             self._faults.set((src, "value"), f"speed: {problem}")
             return
+        ahead = self._ahead_of_clock(t, self._cfg.speed_timeout_s)
+        if ahead is not None:
+            self._faults.set((src, "ahead"), f"speed: {ahead}")
+            return
         v = float(speed_rpm)  # type: ignore[arg-type]
         last = self._speed.last()
         if last is not None and t <= last[0]:
@@ -204,11 +210,31 @@ class Monitor:
         self._speed.append(t, v)
         self._faults.clear_source(src, _SPEED_KINDS)
 
+    def _ahead_of_clock(self, stamp: int, timeout_s: float) -> str | None:
+        """Why data stamped ``stamp`` (ns) is refused as being from the future, or None.
+
+        Only once an update has run on a running clock (``now_ns`` > 0): until then there
+        is no clock to compare with. Refused data does not move the stream's ordering, so a
+        single bad stamp cannot lock the stream out until the clock reaches it.
+        """
+        now = self._last_now
+        if now <= 0 or stamp - now <= timeout_s * NS_PER_S:
+            return None
+        return f"data stamped {(stamp - now) / NS_PER_S:.1f} s ahead of the clock: refused"
+
     def _probe(self, probe_id: object) -> _Probe | None:
         pid = probe_id if isinstance(probe_id, str) else repr(probe_id)
         pid = pid[:MAX_ID_LEN] or "?"
         probe = self._probes.get(pid)
         if probe is None:
+            expected = self._cfg.expected_probes
+            if expected and pid not in expected:
+                # One key for every unknown id: a flood of random ids stays one fault.
+                self._faults.pulse(
+                    ("monitor", "unconfigured"),
+                    f"probe {pid}: not in expected_probes ({', '.join(expected)}): ignored",
+                )
+                return None
             if len(self._probes) >= self._cfg.max_probes:
                 self._faults.pulse(
                     ("monitor", "probes"),
@@ -244,6 +270,10 @@ class Monitor:
         t = as_stamp(stamp_ns)
         if t is None:
             issues["stamp"] = f"invalid stamp {stamp_ns!r:.40}"
+        else:
+            ahead = self._ahead_of_clock(t, cfg.probe_timeout_s)
+            if ahead is not None:
+                issues["ahead"] = ahead
         bad_rate = rate_problem(sample_rate_hz, cfg)
         if bad_rate is not None:
             issues["rate"] = bad_rate
@@ -261,9 +291,11 @@ class Monitor:
             for kind, text in issues.items():
                 self._faults.set((src, kind), f"{src}: {text}")
             self._faults.clear_source(src, _FRAME_KINDS - set(issues))
-            if set(issues) - {"order"}:
-                stream.restart()  # the data of this frame's time span is lost
-                if t is not None and not order_bad:
+            # A refused stamp (out of order, from the future) loses no time span of data;
+            # any other fault does: the buffer restarts after this frame's stamp.
+            if set(issues) - {"order", "ahead"}:
+                stream.restart()
+                if t is not None and not order_bad and "ahead" not in issues:
                     stream.note_stamp(t)
             return
         assert x is not None and t is not None
