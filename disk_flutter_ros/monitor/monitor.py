@@ -617,30 +617,21 @@ class Monitor:
         dom = an.dominant
         if state in (State.FLUTTER, State.LOCKED_IN) and an.zone_component is not None:
             dom = an.zone_component
-        nan = math.nan
-        return Assessment(
-            stamp_ns=now,
-            state=state,
-            level=STATE_LEVEL[state],
+        return _assessment(
+            now,
+            state,
+            compose(situation),
+            faults + stale,
+            rec,
             speed_rpm=speed,
             speed_trend_rpm_s=accel,
-            zone_label=zone_label(zone) if zone is not None else "",
-            zone_start_rpm=zone.start_rpm if zone is not None else nan,
-            zone_end_rpm=zone.end_rpm if zone is not None else nan,
-            distance_to_zone_rpm=dist if zone is not None else nan,
+            zone=zone,
             in_zone=in_zone,
-            critical_rpm=crit.rpm if crit is not None else nan,
-            distance_to_critical_rpm=crit_dist if crit is not None else nan,
-            dominant_freq_hz=dom.freq_hz if dom is not None else nan,
-            matched_line=dom.label if dom is not None else "",
-            matched_line_freq_hz=dom.line_freq_hz if dom is not None else nan,
-            growth_rate_1_s=dom.growth_rate_1_s if dom is not None else nan,
-            amplitude_m=dom.amplitude_m if dom is not None else nan,
-            dominant_probe_id=dom.probe_id if dom is not None else "",
+            distance_to_zone_rpm=dist,
+            critical=crit,
+            distance_to_critical_rpm=crit_dist,
+            dominant=dom,
             locked_in=locked,
-            message=compose(situation),
-            faults=faults + stale,
-            recommendation=rec,
             peaks=an.peaks,
             spectrum=an.spectrum,
         )
@@ -661,28 +652,60 @@ class Monitor:
         nan = math.nan
         faults = self._faults.messages()
         rec = Recommendation(nan, nan, nan, nan, 0, False, "monitor error: no recommendation")
-        return Assessment(
-            stamp_ns=self._last_now if now is None else now,
-            state=State.SENSOR_FAULT,
-            level=STATE_LEVEL[State.SENSOR_FAULT],
-            speed_rpm=nan,
-            speed_trend_rpm_s=nan,
-            zone_label="",
-            zone_start_rpm=nan,
-            zone_end_rpm=nan,
-            distance_to_zone_rpm=nan,
-            in_zone=False,
-            critical_rpm=nan,
-            distance_to_critical_rpm=nan,
-            dominant_freq_hz=nan,
-            matched_line="",
-            matched_line_freq_hz=nan,
-            growth_rate_1_s=nan,
-            amplitude_m=nan,
-            dominant_probe_id="",
-            locked_in=False,
-            message=f"SENSOR FAULT: {faults[0] if faults else 'monitor error'}. Flutter "
+        return _assessment(
+            self._last_now if now is None else now,
+            State.SENSOR_FAULT,
+            f"SENSOR FAULT: {faults[0] if faults else 'monitor error'}. Flutter "
             "monitoring is unreliable.",
-            faults=faults,
-            recommendation=rec,
+            faults,
+            rec,
         )
+
+
+def _assessment(
+    now: int,
+    state: State,
+    message: str,
+    faults: tuple[str, ...],
+    rec: Recommendation,
+    *,
+    speed_rpm: float = math.nan,
+    speed_trend_rpm_s: float = math.nan,
+    zone: Zone | None = None,
+    in_zone: bool = False,
+    distance_to_zone_rpm: float = math.nan,
+    critical: CriticalSpeed | None = None,
+    distance_to_critical_rpm: float = math.nan,
+    dominant: Peak | None = None,
+    locked_in: bool = False,
+    peaks: tuple[Peak, ...] = (),
+    spectrum: Spectrum | None = None,
+) -> Assessment:
+    """The Assessment of one update; what is unknown (None) reads NaN / empty."""
+    nan, dom = math.nan, dominant
+    return Assessment(
+        stamp_ns=now,
+        state=state,
+        level=STATE_LEVEL[state],
+        speed_rpm=speed_rpm,
+        speed_trend_rpm_s=speed_trend_rpm_s,
+        zone_label=zone_label(zone) if zone is not None else "",
+        zone_start_rpm=zone.start_rpm if zone is not None else nan,
+        zone_end_rpm=zone.end_rpm if zone is not None else nan,
+        distance_to_zone_rpm=distance_to_zone_rpm if zone is not None else nan,
+        in_zone=in_zone,
+        critical_rpm=critical.rpm if critical is not None else nan,
+        distance_to_critical_rpm=distance_to_critical_rpm if critical is not None else nan,
+        dominant_freq_hz=dom.freq_hz if dom is not None else nan,
+        matched_line=dom.label if dom is not None else "",
+        matched_line_freq_hz=dom.line_freq_hz if dom is not None else nan,
+        growth_rate_1_s=dom.growth_rate_1_s if dom is not None else nan,
+        amplitude_m=dom.amplitude_m if dom is not None else nan,
+        dominant_probe_id=dom.probe_id if dom is not None else "",
+        locked_in=locked_in,
+        message=message,
+        faults=faults,
+        recommendation=rec,
+        peaks=peaks,
+        spectrum=spectrum,
+    )
