@@ -183,6 +183,14 @@ def _first_flutter_zone_with_exit(fm: FlutterMap, scenario: str) -> tuple[Zone, 
     )
 
 
+def _across_first_zone(fm: FlutterMap, scenario: str, lead_rpm: float) -> tuple[Zone, float, float]:
+    """The first flutter zone with a stable window above it, a stable start speed about
+    ``lead_rpm`` below it and the middle of that window (rpm)."""
+    zone, above = _first_flutter_zone_with_exit(fm, scenario)
+    start = _stable_below(fm, zone, lead_rpm)
+    return zone, start, 0.5 * (above.start_rpm + above.end_rpm)
+
+
 def _stable_below(fm: FlutterMap, zone: Zone, lead_rpm: float) -> float:
     """A stable speed about ``lead_rpm`` below ``zone`` (never inside another zone)."""
     target = max(zone.start_rpm - lead_rpm, 0.0)
@@ -230,9 +238,7 @@ def runup_through_zone(
     hold_s : float
         Holds before and after the ramp, s.
     """
-    zone, above = _first_flutter_zone_with_exit(fm, "runup-through-zone")
-    start = _stable_below(fm, zone, lead_rpm)
-    end = 0.5 * (above.start_rpm + above.end_rpm)
+    zone, start, end = _across_first_zone(fm, "runup-through-zone", lead_rpm)
     profile = _profile(
         ("hold", start, start, hold_s),
         ("ramp", start, end, _ramp_s(start, end, ramp_rpm_s)),
@@ -335,9 +341,7 @@ def lock_in(
     """
     if not 0 < lock_fraction < 1:
         raise ConfigError("lock_fraction", lock_fraction, "must be in (0, 1)")
-    zone, above = _first_flutter_zone_with_exit(fm, "lock-in")
-    start = _stable_below(fm, zone, lead_rpm)
-    end = 0.5 * (above.start_rpm + above.end_rpm)
+    zone, start, end = _across_first_zone(fm, "lock-in", lead_rpm)
     entry = zone.start_rpm
     profile = _profile(
         ("hold", start, start, 2.0),
