@@ -25,7 +25,6 @@ field's default). ``byte`` fields accept one-byte ``bytes`` (as rclpy gives them
 
 from __future__ import annotations
 
-import keyword
 import struct
 from collections.abc import Callable, Mapping
 from typing import Any, SupportsIndex
@@ -93,22 +92,21 @@ def _plain(v: Any) -> Any:
 def _make_class(spec: MsgSpec) -> type[Message]:
     names = tuple(f.name for f in spec.fields)
     ns: dict[str, Any] = {"__slots__": names, "_type": spec.name, "_fields": names}
-    if all(n.isidentifier() and not keyword.iskeyword(n) for n in names):
-        args = "".join(f", {n}=None" for n in names)
-        body = "".join(f"\n    self.{n} = {n}" for n in names) or "\n    pass"
-        code = f"def __init__(self{args}):{body}\n"
-        local: dict[str, Any] = {}
-        exec(code, {}, local)  # field names are validated identifiers (msgdef._NAME_RE)
-        ns["__init__"] = local["__init__"]
-    else:  # pragma: no cover - ROS field names are never Python keywords in practice
+    nfields, slots = len(names), frozenset(names)
 
-        def _init(self: Any, *args: Any, **kwargs: Any) -> None:
-            for n, v in zip(names, args, strict=False):
-                setattr(self, n, v)
-            for n in names[len(args) :]:
-                setattr(self, n, kwargs.get(n))
+    # No generated code (no exec): the names come from a bag's schema, a file.
+    def _init(self: Any, *args: Any, **kwargs: Any) -> None:
+        if len(args) > nfields:
+            raise TypeError(f"{spec.name}: {len(args)} values for {nfields} fields")
+        unknown = set(kwargs) - slots
+        if unknown:
+            raise TypeError(f"{spec.name}: no field {sorted(unknown)[0]!r}")
+        for n, v in zip(names, args, strict=False):
+            setattr(self, n, v)
+        for n in names[len(args) :]:
+            setattr(self, n, kwargs.get(n))
 
-        ns["__init__"] = _init
+    ns["__init__"] = _init
     for c in spec.constants:
         if c.name not in names:
             ns[c.name] = c.value
