@@ -204,3 +204,26 @@ def test_zone_edges_do_not_depend_on_the_sweep_grid(default_model, default_map):
             match = min(other.zones, key=lambda o: abs(o.start_rpm - z.start_rpm))
             assert match.start_rpm == pytest.approx(z.start_rpm, abs=0.2)
             assert match.end_rpm == pytest.approx(z.end_rpm, abs=0.2)
+
+
+def test_a_zone_names_two_different_meeting_modes(default_map, default_model):
+    """Flutter is two modes meeting: a zone never names one mode twice, even where the
+    guided low modes are mixtures that the dominant-mode rule labels alike (the default
+    disk's guided translation meets the reflected (2,0) wave at 2417-2474 rpm)."""
+    for z in default_map.zones:
+        assert len(z.modes) == 2 and z.modes[0] != z.modes[1], z
+    first = default_map.flutter_zones[0]
+    # Independent check of the renamed mode: at the grid speed below the zone, of the two
+    # eigenvectors nearest the zone frequency, one must carry most of its motion in the
+    # guided rigid translation (n, s) = (0, 0) and the other more (2,0) than the first.
+    system = assemble(default_model)
+    ms = mode_set(system, rad_s_from_rpm(first.start_rpm - 20.0))
+    idx = np.flatnonzero(~ms.zero_mode)
+    pair = idx[np.argsort(np.abs(ms.freq_hz[idx] - first.start_frequency_hz))[:2]]
+    d = system.dofs
+    power = np.abs(ms.vectors[:, pair]) ** 2
+    trans = power[(d.n == 0) & (d.s == 0)].sum(axis=0)
+    n2 = power[(d.n == 2) & (d.s == 0)].sum(axis=0)
+    assert set(first.modes) == {"RW(2,0)", "ST(0,0)"}
+    assert trans.max() > 0.5
+    assert n2[np.argmin(trans)] > n2[np.argmax(trans)]

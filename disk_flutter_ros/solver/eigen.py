@@ -103,16 +103,43 @@ class ModeSet:
         ]
 
 
+def mode_shares(system: DiskSystem, Q: ComplexArray) -> npt.NDArray[np.float64]:
+    """|q|^2 of each column of ``Q`` summed per plate mode (n, s): row ``n * (s_max+1) + s``."""
+    d = system.dofs
+    keys = d.n * (d.s.max() + 1) + d.s
+    part = np.zeros((int(keys.max()) + 1, Q.shape[1]))
+    np.add.at(part, keys, np.abs(Q) ** 2)
+    return part
+
+
+def next_label(ms: ModeSet, system: DiskSystem, j: int) -> str:
+    """Label of eigenvector ``j`` of ``ms`` by its strongest plate mode other than the one
+    it is labelled with (for two guided mixtures that read as the same mode).
+
+    The wave is ST for n = 0, FW above n Omega, else RW or BW by the Krein energy sign.
+    """
+    s_max = int(system.dofs.s.max())
+    part = mode_shares(system, ms.vectors[:, [j]])[:, 0]
+    part[int(ms.n[j]) * (s_max + 1) + int(ms.s[j])] = -1.0
+    key = int(np.argmax(part))
+    n, s = divmod(key, s_max + 1)
+    if n == 0:
+        wave = Wave.ST
+    elif ms.freq_hz[j] * 2 * np.pi > n * ms.speed_rad_s:
+        wave = Wave.FW
+    else:
+        wave = Wave.RW if ms.energy[j] < 0 else Wave.BW
+    return mode_label(wave, n, s)
+
+
 def classify(
     system: DiskSystem, omega: float, lam: ComplexArray, Q: ComplexArray, tol: float
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], tuple[Wave, ...], npt.NDArray[np.int64]]:
     """Labels (n, s, wave, energy sign) of eigenpairs (columns of Q)."""
     d = system.dofs
-    power = np.abs(Q) ** 2
     keys = d.n * (d.s.max() + 1) + d.s
     nkeys = int(keys.max()) + 1
-    part = np.zeros((nkeys, Q.shape[1]))
-    np.add.at(part, keys, power)
+    part = mode_shares(system, Q)
     # Prefer the dominant flexible mode when it carries a real share of the motion: near a
     # guided critical speed a flexible wave borrows rigid-body motion to meet the guides,
     # and it is the flexible wave that the label should name.

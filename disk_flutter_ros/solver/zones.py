@@ -22,6 +22,8 @@ from scipy.optimize import brentq
 from .eigen import (
     ModeSet,
     eigenvalues,
+    mode_shares,
+    next_label,
     physical_eigenvalues,
     rad_s_from_rpm,
     zero_mode_tolerance,
@@ -353,7 +355,7 @@ def _refine(
             f = f0 + ch.slope(0) * (float(x) - ch.speeds[0])
             cand.append((float(x), probe.continuation(float(x), f)))
     peak_rpm, peak = max(cand, key=lambda c: c[1].real)
-    modes = _meeting_modes(sets, end if open_start else start, f0, open_start)
+    modes = _meeting_modes(probe.system, sets, end if open_start else start, f0, open_start)
     kind = DIVERGENCE if abs(peak.imag) <= probe.tol0 else FLUTTER
     return Zone(
         kind=kind,
@@ -371,17 +373,27 @@ def _refine(
 
 
 def _meeting_modes(
-    sets: Sequence[ModeSet], edge_rpm: float, f_hz: float, after: bool
+    system: DiskSystem, sets: Sequence[ModeSet], edge_rpm: float, f_hz: float, after: bool
 ) -> tuple[str, ...]:
     """Labels of the two eigenvalues nearest ``f_hz`` at the labelled grid speed just
     outside the zone edge (before it, or after it when ``after``): there the two modes
-    are still apart; at the edge itself their eigenvectors coalesce."""
+    are still apart; at the edge itself their eigenvectors coalesce.
+
+    Two strongly guided mixtures can read as the same mode; then the one carrying less of
+    that mode is named by its next strongest one (a zone is where two modes meet).
+    """
     grid = np.array([ms.speed_rpm for ms in sets])
     outside = np.flatnonzero(grid > edge_rpm) if after else np.flatnonzero(grid < edge_rpm)
     if outside.size == 0:
         return ()
     ms = sets[int(outside[0] if after else outside[-1])]
     idx = np.flatnonzero(~ms.zero_mode)
-    order = idx[np.argsort(np.abs(ms.freq_hz[idx] - f_hz))[:2]]
-    labels = ms.labels()
-    return tuple(sorted(labels[j] for j in order))
+    order = [int(j) for j in idx[np.argsort(np.abs(ms.freq_hz[idx] - f_hz))[:2]]]
+    labels = {j: ms.labels()[j] for j in order}
+    if len(order) == 2 and labels[order[0]] == labels[order[1]]:
+        a, b = order
+        key = int(ms.n[a]) * (int(system.dofs.s.max()) + 1) + int(ms.s[a])
+        share = mode_shares(system, ms.vectors[:, order])[key]
+        weaker = b if share[1] < share[0] else a
+        labels[weaker] = next_label(ms, system, weaker)
+    return tuple(sorted(labels.values()))
