@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         monitor_first = state_bytes.get("first", 0)
         monitor_last = deep_size(monitors[state_bytes["monitor"]])
-        collected = deep_size(result)  # the replay's findings: timeline, spectrogram rows
+        collected = deep_size(result)  # the replay's findings: timeline, spectrogram (bounded)
 
         t_s = (np.array(stamps) - stamps[0]) / NS
         dt = np.array(durations)
@@ -275,8 +275,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         states: dict[str, float] = {}
         tl = result.timeline
-        for s in tl.state:
-            states[s] = states.get(s, 0.0) + 0.1
+        for s, merged in zip(tl.state, tl.merged, strict=True):  # updates 0.1 s apart
+            states[s] = states.get(s, 0.0) + 0.1 * merged
         print(
             "  time per state (s): "
             + ", ".join(f"{k} {v:.0f}" for k, v in sorted(states.items(), key=lambda kv: -kv[1]))

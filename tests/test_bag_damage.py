@@ -26,6 +26,7 @@ from disk_flutter_ros.bag import (
     SerializationError,
     TruncatedBagError,
     UnknownSchemaError,
+    UnsupportedCompressionError,
     read_messages,
     read_metadata,
     read_raw_messages,
@@ -242,6 +243,38 @@ def test_corrupt_record_inside_a_chunk(tmp_path):
     with pytest.raises(CorruptChunkError, match="overruns the chunk") as info:
         list(reader.raw_messages())
     assert info.value.offset == start
+
+
+def test_unknown_chunk_compression(tmp_path):
+    """A chunk's compression name damaged ("zstd" -> "zstx"): raise mode stops there with
+    an UnsupportedCompressionError naming the file, the chunk's offset and the name; report
+    mode lists it, skips that chunk and reads on (the record framing is intact)."""
+    path = tmp_path / "intact.mcap"
+    write_bag(path, "zstd", n=40)
+    layout = Layout(path)
+    k = 2
+    start, _end, msgs = layout.chunks[k]
+    at = start + 9 + 8 * 3 + 4 + 4  # record head, chunk head, the name's length
+    assert layout.data[at : at + 4] == b"zstd" and msgs
+    b = bytearray(layout.data)
+    b[at + 3] = ord("x")
+    bad = tmp_path / "zstx.mcap"
+    bad.write_bytes(bytes(b))
+    got = []
+    with pytest.raises(UnsupportedCompressionError) as info:
+        for r in read_raw_messages(bad):
+            got.append((r.topic, r.log_time_ns, r.data))
+    assert info.value.offset == start and str(bad) in str(info.value)
+    assert "'zstx'" in str(info.value)
+    assert got == [m for _, _, ms in layout.chunks[:k] for m in ms]
+    rep = BagReader(bad, on_damage="report")
+    got = [(r.topic, r.log_time_ns, r.data) for r in rep.raw_messages()]
+    assert got == [m for i, (_, _, ms) in enumerate(layout.chunks) if i != k for m in ms]
+    assert [type(d) for d in rep.damages] == [UnsupportedCompressionError]
+    assert rep.damages[0].offset == start and "'zstx'" in str(rep.damages[0])
+    s = summary(bad, scan=True)
+    assert not s.complete and len(s.damages) == 1
+    assert s.message_count == len(layout.all) - len(msgs)
 
 
 def test_not_a_bag(tmp_path):

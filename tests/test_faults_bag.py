@@ -248,7 +248,9 @@ def test_replay_of_a_bag_missing_a_topic(missing, bag_map, tmp_path):
 
 def test_replay_of_a_chunk_with_a_damaged_compression_name(bag_map, rechunked, tmp_path):
     """One byte of a chunk's compression name is damaged ("zstd" -> "zstx"): the chunk is
-    damage like any other, so report mode should skip it and read the chunks after it."""
+    damage like any other (the record framing is intact), so the replay lists it, skips it
+    and analyses the chunks after it. The messages of that chunk are counted on the intact
+    copy with the mcap package's reader."""
     data = rechunked.read_bytes()
     chunks, _ = layout(rechunked)
     k = len(chunks) // 2
@@ -262,15 +264,16 @@ def test_replay_of_a_chunk_with_a_damaged_compression_name(bag_map, rechunked, t
     result = replay([path], bag_map, CFG)
     assert len(result.errors) == 1, result.errors
     err = result.errors[0]
-    assert str(path) in err and _byte(err) == start and "zstx" in err, err
-    before = mcap_counts(data[:start])
-    assert analysed(result) != {}  # what comes before the damage is analysed
-    lost = {t: n - mcap_counts(data[:start]).get(t, 0) for t, n in mcap_counts(data[:end]).items()}
-    want = {t: n - lost.get(t, 0) for t, n in mcap_counts(data).items()}
-    if analysed(result) == before:
-        pytest.xfail(
-            "reader gap: in report mode an unknown chunk compression raises "
-            "UnsupportedCompressionError instead of being listed and skipped, so the replay "
-            "stops at that chunk and the chunks after it are not analysed"
-        )
-    assert analysed(result) == want
+    assert str(path) in err and _byte(err) == start and "'zstx'" in err, err
+    assert "unknown chunk compression" in err, err
+    before, upto = mcap_counts(data[:start]), mcap_counts(data[:end])
+    total = mcap_counts(data)
+    lost = {t: n - before.get(t, 0) for t, n in upto.items()}
+    after = {t: n - upto.get(t, 0) for t, n in total.items()}
+    assert sum(lost.values()) > 0  # the damaged chunk holds messages
+    assert set(after) == {PROBES, SPEED} and all(after.values())  # and more come after it
+    for topic, n in total.items():
+        c = result.message_counts[topic]
+        assert c["present"] == n  # the footer's statistics
+        # = before + after: the chunks after the damaged one are analysed
+        assert c["analysed"] == n - lost.get(topic, 0), (topic, c, lost)

@@ -75,9 +75,10 @@ def _file(workdir: Path, data: bytes) -> Path:
 def _read_everything(path: Path) -> tuple[int, list[BagError]]:
     """Read a file every way in report mode; returns the messages decoded and the damages.
 
-    Report mode raises only for a file that is no MCAP file at all (BagFormatError) and for
-    a chunk compression it cannot decompress (UnsupportedCompressionError, also when the
-    compression name is itself damaged: see test_faults_bag.py); both name the file."""
+    Report mode raises only for a file that is no MCAP file at all (BagFormatError "not an
+    MCAP file", at byte 0). A chunk compression it cannot decompress (unknown, such as a
+    damaged name) is damage like a corrupt chunk: listed (an UnsupportedCompressionError
+    naming the chunk's compression), never raised. Every error names the file."""
     n = 0
     try:
         reader = BagReader(path, on_damage="report")
@@ -90,11 +91,13 @@ def _read_everything(path: Path) -> tuple[int, list[BagError]]:
             n += 1
         damages = list(reader.damages)
     except BagFormatError as exc:
-        documented = "not an MCAP file" in str(exc) or isinstance(exc, UnsupportedCompressionError)
+        documented = "not an MCAP file" in str(exc) and exc.offset == 0
         assert documented and str(path) in str(exc), exc
         return 0, [exc]
     for d in damages:
         assert isinstance(d, BagError) and str(path) in str(d), d
+        if isinstance(d, UnsupportedCompressionError):
+            assert "compress" in d.reason and d.offset is not None, d
     # raise mode: the first problem as a BagError naming the file, nothing else
     try:
         for _ in read_messages(path):

@@ -4,15 +4,21 @@ the live node fed by --republish against the offline replay."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
+from test_monitor_support import toy_map
 
 from disk_flutter_ros.bag import PROJECT_METADATA, read_metadata
-from disk_flutter_ros.replay import replay
+from disk_flutter_ros.replay import ReplayResult, replay
+from disk_flutter_ros.replay.run import SPECTROGRAM_MAX_ROWS, TIMELINE_MAX_ROWS, _Collector
+from disk_flutter_ros.vocabulary import STATE_LEVEL, State
 
 from rosproc import REPO, Listener, processes, ros_env
 
@@ -190,3 +196,101 @@ def test_live_node_fed_by_republish_matches_the_offline_replay(bag_map, tmp_path
     while offline_core and offline_core[0] == "STALE":
         offline_core.pop(0)
     assert live == offline_core, (live, offline)
+
+
+def _assessment(k: int, state: str, rng) -> SimpleNamespace:
+    """A stand-in for the Monitor's Assessment at update ``k`` (0.1 s apart), with a new
+    spectrum each time: what the collector reads of it, nothing else."""
+    amp = rng.uniform(1e-7, 2e-7, 300)
+    if k == PEAK_AT:
+        amp[100] = 5e-5  # one strong line in one spectrum only
+    speed = math.nan if k < 50 else 1000.0 + 0.01 * k
+    return SimpleNamespace(
+        stamp_ns=k * 100_000_000,
+        state=State(state),
+        level=STATE_LEVEL[State(state)],
+        speed_rpm=speed,
+        message=f"state {state}",
+        amplitude_m=3e-5 if k == SPIKE_AT else 1e-6,
+        recommendation=SimpleNamespace(
+            recommended_rpm=speed, direction="hold", stop_recommended=False, reason=""
+        ),
+        in_zone=False,
+        zone_label="",
+        locked_in=False,
+        dominant_freq_hz=10.0,
+        peaks=(),
+        spectrum=SimpleNamespace(
+            end_stamp_ns=k * 100_000_000,
+            freq_hz=np.arange(300, dtype=float),  # 1 Hz bins: 251 up to 250 Hz
+            amplitude_m=amp,
+        ),
+    )
+
+
+PEAK_AT, SPIKE_AT = 12_345, 7_777
+
+
+def test_the_collected_findings_stay_bounded_on_a_long_bag():
+    """Ten times more spectra and five times more updates than the caps (a 35-minute bag,
+    one spectrum per update), with state changes at long and very short intervals: the
+    spectrogram keeps at most SPECTROGRAM_MAX_ROWS rows, the timeline at most
+    TIMELINE_MAX_ROWS between state changes; times stay increasing, each row sits at the
+    mean time and speed of the updates merged in it, a peak of one spectrum survives (max
+    pooling), and every state change is kept (as an event and a timeline row)."""
+    n = 10 * SPECTROGRAM_MAX_ROWS + 7
+    changes = {0: "STALE", 60: "OK", 5000: "APPROACHING", 5001: "FLUTTER", 5003: "OK"}
+    changes |= {k: "APPROACHING" if (k // 1000) % 2 else "OK" for k in range(9000, n, 1000)}
+    changes |= {15_000: "SENSOR_FAULT", 15_001: "OK"}
+    result = ReplayResult(bags=[], map_source="")
+    collector = _Collector(result, 0, toy_map())
+    rng = np.random.default_rng(7)
+    state = "STALE"
+    for k in range(n):
+        state = changes.get(k, state)
+        collector.add(_assessment(k, state, rng))
+    collector.finish((n - 1) * 100_000_000)
+    keys = {"bags", "map_source", "duration_s", "events", "zones_entered", "lockins"}
+    keys |= {"recommendations", "frequencies", "message_counts", "errors"}
+    assert set(result.to_dict()) == keys  # the JSON contract is unchanged
+    # every state change is an event, at its own time
+    want = [(k / 10, s) for k, s in sorted(changes.items())]
+    want = [w for i, w in enumerate(want) if i == 0 or w[1] != want[i - 1][1]]
+    assert [(e["t_s"], e["state"]) for e in result.events] == want
+
+    sg = result.spectrogram
+    assert 0 < len(sg.rows) <= SPECTROGRAM_MAX_ROWS
+    assert len(sg.t_s) == len(sg.speed_rpm) == len(sg.merged) == len(sg.rows)
+    assert sum(sg.merged) == n and all(r.shape == (251,) for r in sg.rows)
+    _check_rows(sg.t_s, sg.speed_rpm, sg.merged)
+    amp = np.vstack(sg.rows)
+    i, j = np.unravel_index(np.argmax(amp), amp.shape)
+    assert amp[i, j] == np.float32(5e-5) and j == 100  # the peak survived
+    first = int(np.sum(sg.merged[:i]))
+    assert first <= PEAK_AT < first + sg.merged[i]  # in the row that holds its spectrum
+    assert np.max(np.delete(amp, i, axis=0)) <= 2e-7  # and only there
+
+    tl = result.timeline
+    columns = [tl.t_s, tl.speed_rpm, tl.level, tl.state, tl.amplitude_m, tl.recommended_rpm]
+    assert {len(c) for c in columns} == {len(tl.merged)} and sum(tl.merged) == n
+    assert len(tl.t_s) <= TIMELINE_MAX_ROWS + 2 * len(result.events)
+    assert len(tl.t_s) < n / 4
+    _check_rows(tl.t_s, tl.speed_rpm, tl.merged)
+    assert max(tl.amplitude_m) == 3e-5  # the largest amplitude of a merged row
+    rows = dict(zip(tl.t_s, tl.state, strict=True))
+    for e in result.events:  # each state change is a row of its own
+        assert rows[e["t_s"]] == e["state"]
+    for t, s, lv in zip(tl.t_s, tl.state, tl.level, strict=True):
+        assert s == state_at(result.events, t) and lv == STATE_LEVEL[State(s)]
+
+
+def _check_rows(t_s: list[float], speed_rpm: list[float], merged: list[int]) -> None:
+    """Rows of merged updates (update k at 0.1 k s, speed 1000 + 0.01 k rpm from k = 50):
+    increasing times, each row at the mean time and speed of its updates."""
+    t = np.asarray(t_s)
+    assert np.all(np.diff(t) > 0)
+    start = np.concatenate([[0], np.cumsum(merged)[:-1]])
+    mid = start + (np.asarray(merged) - 1) / 2  # mean index of the updates in a row
+    np.testing.assert_allclose(t, 0.1 * mid, rtol=1e-9, atol=1e-9)
+    known = start >= 50  # rows without an update before the first speed
+    np.testing.assert_allclose(np.asarray(speed_rpm)[known], 1000.0 + 0.01 * mid[known])

@@ -200,8 +200,9 @@ class Decompressor:
     def chunk_records(
         self, path: str, offset: int, head: ChunkHead, data: bytes | memoryview, validate_crc: bool
     ) -> bytes:
-        """The uncompressed records of a chunk; raises CorruptChunkError naming the file and
-        the chunk's offset."""
+        """The uncompressed records of a chunk; raises CorruptChunkError (the data do not
+        decompress or fail the CRC) or UnsupportedCompressionError (an unknown compression
+        name, or its module missing), naming the file and the chunk's offset."""
         comp = head.compression
         try:
             if comp == "":
@@ -220,7 +221,9 @@ class Decompressor:
                 out = _lz4.decompress(bytes(data))
             else:
                 raise UnsupportedCompressionError(
-                    f"unknown chunk compression {comp!r}", path, offset
+                    f"unknown chunk compression {comp!r} (expected zstd, lz4 or none)",
+                    path,
+                    offset,
                 )
         except UnsupportedCompressionError:
             raise

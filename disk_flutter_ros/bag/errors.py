@@ -59,7 +59,11 @@ class CorruptChunkError(BagFormatError):
 
 
 class UnsupportedCompressionError(BagFormatError):
-    """A chunk uses a compression whose Python module is not installed (lz4 / zstandard)."""
+    """A chunk names a compression that cannot be read: unknown (a damaged name, such as
+    ``'zstx'``) or whose Python module is not installed (lz4 / zstandard).
+
+    ``offset`` is the file offset of the chunk record. In report mode it is damage of that
+    chunk only: the chunk is skipped and the reading goes on."""
 
 
 class UnknownSchemaError(BagError, LookupError):

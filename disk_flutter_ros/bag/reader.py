@@ -9,9 +9,10 @@
 * :func:`read_metadata`: ``{record name: {key: value}}`` (last record of a name wins).
 * :func:`summary`: message counts per topic, time range, completeness, damages.
 
-Damage (a truncated file, a chunk failing its CRC or not decompressing, a malformed record):
-every complete message before the damage is yielded, then, with ``on_damage="raise"`` (the
-default), a :class:`TruncatedBagError` / :class:`CorruptChunkError` naming the file and the
+Damage (a truncated file, a chunk failing its CRC, not decompressing or naming a compression
+that cannot be read, a malformed record): every complete message before the damage is
+yielded, then, with ``on_damage="raise"`` (the default), a :class:`TruncatedBagError` /
+:class:`CorruptChunkError` / :class:`UnsupportedCompressionError` naming the file and the
 byte offset is raised. With ``on_damage="report"`` nothing is raised: damaged chunks are
 skipped when the file's framing allows it (a cut ends the file), undecodable messages are
 skipped, and every problem is listed in ``BagReader.damages``; ``BagReader.counts`` holds
@@ -40,6 +41,7 @@ from .errors import (
     SerializationError,
     TruncatedBagError,
     UnknownSchemaError,
+    UnsupportedCompressionError,
 )
 from .msgdef import parse_definition
 
@@ -549,7 +551,9 @@ class BagReader:
                 body[head.records_offset :],
                 self.validate_crc,
             )
-        except CorruptChunkError as exc:
+        except (CorruptChunkError, UnsupportedCompressionError) as exc:
+            # an unknown compression is damage of this chunk only: the record framing
+            # around it is intact, so report mode skips it and reads on
             self._damage(exc)
             return
         mv = memoryview(records)

@@ -5,6 +5,12 @@ header stamps, exactly as the node does, and ``Monitor.update(t)`` is called eve
 ``update_period_s`` of bag time. The result is plain data: the state timeline, zones
 entered, lock-ins, recommendations, measured vs predicted frequencies, and the message
 counts analysed vs present (a damaged bag is analysed up to the damage).
+
+The timeline and the spectrogram kept for the figures are bounded (decimate.py): past
+``TIMELINE_MAX_ROWS`` / ``SPECTROGRAM_MAX_ROWS`` rows, neighbours are merged (mean time and
+speed, largest amplitude), so a long shift takes no more memory than a short bag; every
+state change stays a row of its own, and every event, zone, lock-in and recommendation is
+kept.
 """
 
 from __future__ import annotations
@@ -21,15 +27,26 @@ from ..bag import BagError, BagReader
 from ..monitor import Assessment, Monitor, MonitorConfig
 from ..solver.flutter_map import FlutterMap
 from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, STATE_LEVEL, State
+from .decimate import FIRST, MAX, MEAN, Decimator
 
 NS = 1_000_000_000
 #: Spectrogram rows keep the band up to this frequency (Hz).
 SPECTROGRAM_MAX_HZ = 250.0
+#: Most spectrogram rows kept (then neighbours are merged): 2000 rows of the band.
+SPECTROGRAM_MAX_ROWS = 2000
+#: Most timeline samples kept between state changes (then neighbours are merged).
+TIMELINE_MAX_ROWS = 4000
 
 
 @dataclass
 class Timeline:
-    """Per-update samples for figures (bag time in s)."""
+    """Samples of the updates for figures, at most ``TIMELINE_MAX_ROWS`` between state
+    changes: past that, neighbouring samples are merged (``merged`` of them in a row).
+
+    A merged row has the mean bag time (s), speed (rpm) and recommended speed (rpm) of its
+    samples and their largest amplitude (m); level and state are those of its samples (a
+    row never spans a state change: the first update of each state is a row of its own).
+    """
 
     t_s: list[float] = field(default_factory=list)
     speed_rpm: list[float] = field(default_factory=list)
@@ -37,16 +54,21 @@ class Timeline:
     state: list[str] = field(default_factory=list)
     amplitude_m: list[float] = field(default_factory=list)
     recommended_rpm: list[float] = field(default_factory=list)
+    merged: list[int] = field(default_factory=list)
 
 
 @dataclass
 class Spectrogram:
-    """Spectra of the dominant probe at each new spectrum (band up to SPECTROGRAM_MAX_HZ)."""
+    """Spectra of the dominant probe at each new spectrum (band up to SPECTROGRAM_MAX_HZ),
+    at most ``SPECTROGRAM_MAX_ROWS`` rows: past that, neighbouring rows are merged
+    (``merged`` spectra in a row), with their mean bag time (s) and speed (rpm) and the
+    largest amplitude (m) of each bin, so a peak of one spectrum survives."""
 
     t_s: list[float] = field(default_factory=list)
     speed_rpm: list[float] = field(default_factory=list)
     freq_hz: np.ndarray | None = None
     rows: list[np.ndarray] = field(default_factory=list)
+    merged: list[int] = field(default_factory=list)
 
 
 @dataclass
@@ -99,21 +121,29 @@ class _Collector:
         self.zone_open: dict[str, Any] | None = None
         self.locked = False
         self.last_spectrum_end: int | None = None
+        #: Per predicted line: matches, sum and sum of squares of the errors (Hz, Hz^2).
         self.freq_stats: dict[str, list[float]] = {}
+        self.timeline = _timeline_decimator(result.timeline)
+        self.spectrogram = _spectrogram_decimator(result.spectrogram)
 
     def t(self, ns: int) -> float:
         return (ns - self.t0) / NS
 
     def add(self, a: Assessment) -> None:
         r, t = self.r, self.t(a.stamp_ns)
-        tl = r.timeline
-        tl.t_s.append(t)
-        tl.speed_rpm.append(a.speed_rpm)
-        tl.level.append(int(a.level))
-        tl.state.append(a.state.value)
-        tl.amplitude_m.append(a.amplitude_m)
-        tl.recommended_rpm.append(a.recommendation.recommended_rpm)
-        if a.state.value != self.last_state:
+        changed = a.state.value != self.last_state
+        self.timeline.append(
+            {
+                "t_s": t,
+                "speed_rpm": a.speed_rpm,
+                "level": int(a.level),
+                "state": a.state.value,
+                "amplitude_m": a.amplitude_m,
+                "recommended_rpm": a.recommendation.recommended_rpm,
+            },
+            pin=changed,
+        )
+        if changed:
             r.events.append(
                 {
                     "t_s": t,
@@ -173,30 +203,53 @@ class _Collector:
         self.last_spectrum_end = s.end_stamp_ns
         for p in a.peaks:
             if p.kind == "line" and math.isfinite(p.line_freq_hz):
-                self.freq_stats.setdefault(p.label, []).append(p.freq_hz - p.line_freq_hz)
+                err = p.freq_hz - p.line_freq_hz
+                acc = self.freq_stats.setdefault(p.label, [0.0, 0.0, 0.0])
+                acc[0] += 1.0
+                acc[1] += err
+                acc[2] += err * err
         band = s.freq_hz <= SPECTROGRAM_MAX_HZ
         sg = self.r.spectrogram
         if sg.freq_hz is None:
             sg.freq_hz = np.asarray(s.freq_hz[band], dtype=np.float32)
         if sg.freq_hz.size != int(np.count_nonzero(band)):
             return  # the bin grid changed (another sample rate): keep the first grid
-        sg.t_s.append(t)
-        sg.speed_rpm.append(a.speed_rpm)
-        sg.rows.append(np.asarray(s.amplitude_m[band], dtype=np.float32))
+        self.spectrogram.append(
+            {
+                "t_s": t,
+                "speed_rpm": a.speed_rpm,
+                "rows": np.asarray(s.amplitude_m[band], dtype=np.float32),
+            }
+        )
 
     def finish(self, t_end_ns: int) -> None:
         if self.zone_open is not None:
             self.zone_open["t_leave_s"] = self.t(t_end_ns)
-        for label, errs in sorted(self.freq_stats.items()):
-            e = np.asarray(errs)
+        for label, (n, total, squares) in sorted(self.freq_stats.items()):
             self.r.frequencies.append(
                 {
                     "line": label,
-                    "matches": int(e.size),
-                    "mean_error_hz": float(np.mean(e)),
-                    "rms_error_hz": float(np.sqrt(np.mean(e * e))),
+                    "matches": int(n),
+                    "mean_error_hz": total / n,
+                    "rms_error_hz": math.sqrt(squares / n),
                 }
             )
+
+
+def _timeline_decimator(tl: Timeline) -> Decimator:
+    """The bounded table of ``tl``'s lists: mean times and speeds, the largest amplitude;
+    level and state are constant in a row (the caller pins each state change)."""
+    pooling = {"t_s": MEAN, "speed_rpm": MEAN, "level": FIRST, "state": FIRST}
+    pooling |= {"amplitude_m": MAX, "recommended_rpm": MEAN}
+    columns = {k: getattr(tl, k) for k in pooling}
+    return Decimator(columns, pooling, tl.merged, TIMELINE_MAX_ROWS)
+
+
+def _spectrogram_decimator(sg: Spectrogram) -> Decimator:
+    """The bounded table of ``sg``'s rows: mean time and speed, the largest amplitude."""
+    pooling = {"t_s": MEAN, "speed_rpm": MEAN, "rows": MAX}
+    columns = {k: getattr(sg, k) for k in pooling}
+    return Decimator(columns, pooling, sg.merged, SPECTROGRAM_MAX_ROWS)
 
 
 def _stamp(msg: Any) -> int:
