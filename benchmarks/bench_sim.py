@@ -3,20 +3,26 @@
 Default: the default disk, its four default probes at 20 kHz, the ``runup-through-zone``
 scenario (about 27 simulated seconds), the default SimConfig. The map computation and the
 disk assembly are excluded (done once, before timing); the eigen-decompositions are
-included (a fresh Simulator has an empty cache), and reported separately.
+included (a fresh Simulator has an empty cache), and their solver time is reported
+separately (by default they run in the Simulator's prefetch thread, overlapped with the
+integration, so the figure "without them" only applies to the one-thread run).
 
 Then the bag case (goal: at least 50x real time when writing a bag): a 20 s run-up (the
 scenario's ramp, over 20 s) simulated straight into a bag with ``write_sim_bag`` (as
-``disk-flutter sim --out`` does), printed beside the time to only write the same samples
+``disk-flutter sim --out`` does), printed beside the same with the prefetch thread off
+(one thread: what a single free CPU gives), and the time to only write the same samples
 to a bag (the events generated beforehand into a list, then written by ``write_sim_bag``).
+The machine's load matters: on a shared machine compare figures of the same run only.
 
     PYTHONPATH=. python benchmarks/bench_sim.py [--scenario NAME] [--rate HZ]
-        [--speed-resolution RPM] [--block S] [--repeat N] [--bag-seconds S | --no-bag]
+        [--speed-resolution RPM] [--block S] [--repeat N] [--no-prefetch]
+        [--bag-seconds S | --no-bag]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -59,6 +65,7 @@ def run_benchmark(
     speed_resolution_rpm: float | None = None,
     block_duration_s: float | None = None,
     repeat: int = 1,
+    prefetch: bool = True,
 ) -> dict[str, Any]:
     """Time ``repeat`` fresh runs of ``scenario``; return the best one's figures."""
     model = load_disk()
@@ -73,7 +80,7 @@ def run_benchmark(
     cfg = sc.sim_config(SimConfig(**changes))
     best: dict[str, Any] | None = None
     for _ in range(repeat):
-        sim = Simulator(model, config=cfg, seed=1, system=system)
+        sim = Simulator(model, config=cfg, seed=1, system=system, prefetch=prefetch)
         eig_s = _time_eigen_solves(sim)
         samples = 0
         t0 = time.perf_counter()
@@ -94,6 +101,7 @@ def run_benchmark(
             "samples": samples,
             "block_duration_s": cfg.block_duration_s,
             "speed_resolution_rpm": cfg.speed_resolution_rpm,
+            "prefetch": sim.prefetch,
         }
         if best is None or figures["wall_s"] < best["wall_s"]:
             best = figures
@@ -121,7 +129,7 @@ def run_bag_benchmark(
     def metadata() -> dict[str, Any]:
         return {"disk_model": model.to_dict(), "profile": profile.to_text()}
 
-    t_bag = t_sim = t_write = float("inf")
+    t_bag = t_bag1 = t_sim = t_write = float("inf")
     messages = 0
     samples = 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -133,6 +141,10 @@ def run_bag_benchmark(
             )
             t_bag = min(t_bag, time.perf_counter() - t0)
             messages = sum(counts.values())
+            sim = Simulator(model, config=cfg, seed=1, system=system, prefetch=False)
+            t0 = time.perf_counter()
+            write_sim_bag(Path(tmp) / f"one{i}", sim.run(profile), "/saw1", "saw1", metadata)
+            t_bag1 = min(t_bag1, time.perf_counter() - t0)
             sim = Simulator(model, config=cfg, seed=1, system=system)
             t0 = time.perf_counter()
             events: list[SimEvent] = list(sim.run(profile))
@@ -149,6 +161,7 @@ def run_bag_benchmark(
         "messages": messages,
         "samples": samples,
         "sim_bag_s": t_bag,
+        "sim_bag_one_thread_s": t_bag1,
         "sim_only_s": t_sim,
         "write_only_s": t_write,
     }
@@ -161,20 +174,36 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--speed-resolution", type=float, default=None, help="rpm (default: config)")
     ap.add_argument("--block", type=float, default=None, help="block duration, s")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--no-prefetch", action="store_true", help="scenario run without the prefetch thread"
+    )
     ap.add_argument("--bag-seconds", type=float, default=20.0, help="run-up written to a bag, s")
     ap.add_argument("--no-bag", action="store_true", help="skip the bag-writing comparison")
     args = ap.parse_args(argv)
-    f = run_benchmark(args.scenario, args.rate, args.speed_resolution, args.block, args.repeat)
+    f = run_benchmark(
+        args.scenario,
+        args.rate,
+        args.speed_resolution,
+        args.block,
+        args.repeat,
+        prefetch=not args.no_prefetch,
+    )
     print(
         f"sim {f['scenario']}: {f['simulated_s']:.1f} simulated s in {f['wall_s']:.2f} wall s "
         f"= {f['speedup']:.1f}x real time ({f['probes']} probes at {f['sample_rate_hz']:g} Hz, "
         f"{f['samples']} samples, block {f['block_duration_s'] * 1e3:g} ms, speed resolution "
         f"{f['speed_resolution_rpm']:g} rpm)"
     )
-    print(
-        f"  eigen-decompositions: {f['eigen_solves']} in {f['eigen_s']:.2f} s; "
-        f"without them {f['speedup_without_eigen']:.1f}x real time"
-    )
+    if f["prefetch"]:
+        print(
+            f"  eigen-decompositions: {f['eigen_solves']}, {f['eigen_s']:.2f} s of solver time "
+            f"in the prefetch thread (overlapped; {_cpus()} CPUs)"
+        )
+    else:
+        print(
+            f"  eigen-decompositions: {f['eigen_solves']} in {f['eigen_s']:.2f} s; "
+            f"without them {f['speedup_without_eigen']:.1f}x real time"
+        )
     if args.no_bag:
         return
     b = run_bag_benchmark(args.bag_seconds, args.rate, max(1, min(args.repeat, 2)))
@@ -184,7 +213,8 @@ def main(argv: list[str] | None = None) -> None:
         f"{b['sample_rate_hz']:g} Hz, {b['messages']} messages, {b['samples']} samples"
     )
     rows = (
-        ("simulate + write bag", b["sim_bag_s"], ""),
+        ("simulate + write bag", b["sim_bag_s"], "  (eigen-decompositions prefetched)"),
+        ("... in one thread", b["sim_bag_one_thread_s"], "  (prefetch off)"),
         ("write only", b["write_only_s"], "  (the same samples, generated beforehand)"),
         ("simulate only", b["sim_only_s"], ""),
     )
@@ -192,6 +222,13 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  {what:20s} {sec:6.2f} s = {sim_s / sec:6.1f}x real time{note}")
     speed = sim_s / b["sim_bag_s"]
     print(f"  goal >= 50x real time when writing a bag: {'met' if speed >= 50 else 'NOT met'}")
+
+
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
 
 
 if __name__ == "__main__":

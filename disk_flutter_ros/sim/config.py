@@ -97,10 +97,13 @@ class SimConfig:
             linear part is advanced exactly.
         speed_resolution_rpm: while the speed changes, the block speed is rounded to a
             multiple of this, so eigen-decompositions are reused (0: exact every block).
-            A block whose speed does not change uses the exact speed.
+            A block whose speed does not change uses the exact speed. The rounding error
+            is at most half of it (10 rpm: eigenfrequencies of the default disk off by
+            < 0.9 Hz; a ramp's probe envelope within about 10-20 % of the exact one).
         mode_cutoff_hz: eigenmodes above min(this, sample_rate_hz / 2) are dropped from
             integration and readout (never an unstable one).
-        eigen_cache_size: eigen-decompositions kept (least recently used dropped).
+        eigen_cache_size: eigen-decompositions kept (least recently used dropped); the
+            simulator's prefetch thread holds at most a few more, not yet used.
     Excitation (band-limited white noise point forces, zero-order hold)
         excitation_force_rms_n: RMS of each turbulence point force, N.
         excitation_points: number of turbulence force points (fixed, spread on the disk).

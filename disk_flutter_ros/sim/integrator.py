@@ -31,10 +31,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg
+from scipy.linalg import lapack
 
 from ..errors import SolverError
 from ..solver.system import DiskSystem
@@ -45,6 +47,9 @@ ComplexArray = npt.NDArray[np.complex128]
 #: Largest |Re lambda| * dt * (samples per vectorised step): bounds exp() in the
 #: cumulative form far from overflow.
 MAX_EXPONENT = 50.0
+_dgetrf = lapack.dgetrf
+_dgecon = lapack.dgecon
+
 #: Angles on the rim used to find a mode's peak rim displacement.
 RIM_ANGLES = 72
 
@@ -84,8 +89,6 @@ class ModalBasis:
         2 for a complex mode (stands for its conjugate too), 1 for a real one.
     right : complex array (2m, k)
         Right eigenvectors (columns of V) of the kept modes.
-    left : complex array (k, 2m)
-        The matching rows of V^-1.
     input_gain : complex array (k, n_in)
         V^-1 B for force inputs B = [0; shape rows^T] (N -> modal acceleration).
     output_gain : complex array (n_out, k)
@@ -96,22 +99,42 @@ class ModalBasis:
     dropped : int
         Number of positive-frequency modes dropped by the cut-off.
     condition : float
-        1-norm condition estimate ||V||_1 ||V^-1||_1 of the full eigenvector matrix.
+        1-norm condition estimate of the real eigenvector basis R (LAPACK's estimate of
+        ||R||_1 ||R^-1||_1 from its LU factors; within a factor 2 of V's).
+    lu : (float array (2m, 2m), int array (2m,))
+        LU factors (scipy.linalg.lu_factor form) of the real eigenvector basis R: the
+        columns Re v, Im v of every complex mode (positive frequency) and v of every real
+        one, all 2m physical modes including the dropped ones. V^-1 is applied through
+        them, never formed: a real state x = R c has the modal coordinates
+        z = (c_re - i (weight - 1) c_im) / weight (see :attr:`left`).
+    columns : (int array (k,), int array (k,))
+        The columns c_re, c_im of R of each kept mode (the same one for a real mode).
     """
 
     eigenvalues: ComplexArray
     weight: FloatArray
     right: ComplexArray
-    left: ComplexArray
     input_gain: ComplexArray
     output_gain: ComplexArray
     rim_gain: FloatArray
     dropped: int
     condition: float
+    lu: tuple[FloatArray, npt.NDArray[np.int32]]
+    columns: tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]
 
     @property
     def size(self) -> int:
         return int(self.eigenvalues.size)
+
+    @cached_property
+    def left(self) -> ComplexArray:
+        """The rows of V^-1 matching the kept modes, complex (k, 2m) (computed on demand)."""
+        eye = np.eye(self.lu[0].shape[0])
+        return self._combine(scipy.linalg.lu_solve(self.lu, eye, check_finite=False))
+
+    def _combine(self, c: FloatArray) -> ComplexArray:
+        """Modal coordinates (rows) of real coefficients c on R (rows)."""
+        return _combine(c, self.columns, self.weight)
 
     def to_state(self, z: ComplexArray) -> FloatArray:
         """Physical state x = [q, q'] of modal coordinates z (real)."""
@@ -119,11 +142,28 @@ class ModalBasis:
 
     def from_state(self, x: FloatArray) -> ComplexArray:
         """Modal coordinates of a physical state (projection on the kept modes)."""
-        return self.left @ x
+        x = np.asarray(x, dtype=np.float64)
+        return self._combine(scipy.linalg.lu_solve(self.lu, x, check_finite=False))
 
     def amplitudes_m(self, z: ComplexArray) -> FloatArray:
         """Peak rim displacement of each mode, m."""
         return self.rim_gain * np.abs(z)
+
+
+def _combine(
+    c: FloatArray, columns: tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]], weight: FloatArray
+) -> ComplexArray:
+    re, im = columns
+    w = weight.reshape((-1,) + (1,) * (c.ndim - 1))
+    out = c[re] - 1j * ((w - 1.0) * c[im])
+    out /= w
+    return out
+
+
+def _real_product(shapes: FloatArray, V: ComplexArray) -> ComplexArray:
+    """shapes @ V for real shapes and complex V (C-contiguous), in real arithmetic."""
+    out = shapes @ V.view(np.float64)
+    return out.view(np.complex128)
 
 
 def modal_basis(
@@ -135,44 +175,79 @@ def modal_basis(
 ) -> ModalBasis:
     """Eigen-decompose A and keep the modes up to ``max_freq_hz`` (and every unstable one).
 
+    V^-1 is not formed: the real eigenvector basis (see :attr:`ModalBasis.lu`) is
+    LU-factorised once, and V^-1 B (the input gains) and the condition estimate come from
+    the factors.
+
     Parameters
     ----------
-    A : (2m, 2m) state matrix.
+    A : (2m, 2m) real state matrix (not modified).
     input_shapes : (n_in, m) basis values at the force points.
     output_shapes : (n_out, m) basis values at the probe points.
     rim_shapes : (n_rim, m) basis values on the rim.
     max_freq_hz : float
         Modes with frequency above this (Hz) are dropped unless sigma > 0.
     """
-    m = A.shape[0] // 2
+    n = A.shape[0]
+    m = n // 2
     try:
-        lam, V = scipy.linalg.eig(A, check_finite=False)
-        W = scipy.linalg.inv(V, check_finite=False)
+        # numpy's eig releases the GIL (scipy's does not), so a prefetch thread can run it
+        # beside the integration; both are LAPACK's geev
+        lam, V = np.linalg.eig(A)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise SolverError(f"eigen-decomposition of the state matrix failed: {exc}") from exc
-    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(W))):
+    lam = lam.astype(np.complex128, copy=False)  # real when every eigenvalue is real
+    V = V.astype(np.complex128, copy=False)
+    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(V))):
         raise SolverError("non-finite eigen-decomposition of the state matrix")
-    condition = float(np.linalg.norm(V, 1) * np.linalg.norm(W, 1))
+    # the real basis R: Re v, Im v of each positive-frequency mode, v of each real one
+    pos, real = np.flatnonzero(lam.imag > 0.0), np.flatnonzero(lam.imag == 0.0)
+    if 2 * pos.size + real.size != n:
+        raise SolverError("eigenvalues of the real state matrix not in conjugate pairs")
+    R = np.empty((n, n))
+    R[:, : pos.size] = V[:, pos].real
+    R[:, pos.size : 2 * pos.size] = V[:, pos].imag
+    R[:, 2 * pos.size :] = V[:, real].real
+    col_re = np.full(n, -1, dtype=np.intp)
+    col_im = np.full(n, -1, dtype=np.intp)
+    col_re[pos] = np.arange(pos.size)
+    col_im[pos] = pos.size + np.arange(pos.size)
+    col_re[real] = col_im[real] = 2 * pos.size + np.arange(real.size)
+    lu, piv, info = _dgetrf(R)
+    if info != 0:
+        raise SolverError(f"singular eigenvector matrix (getrf info {info})")
+    rcond, _ = _dgecon(lu, float(np.linalg.norm(R, 1)))
+    B = np.zeros((n, input_shapes.shape[0]))
+    B[m:] = input_shapes.T
+    RB = scipy.linalg.lu_solve((lu, piv), B, check_finite=False)
+    if not (rcond > 0 and np.all(np.isfinite(RB))):
+        raise SolverError("non-finite eigen-decomposition of the state matrix")
     physical = lam.imag >= 0.0  # LAPACK returns real eigenvalues with imag exactly 0
     low = lam.imag <= 2 * np.pi * max_freq_hz
     keep = physical & (low | (lam.real > 0))
     dropped = int(np.count_nonzero(physical & ~keep))
     order = np.flatnonzero(keep)
     order = order[np.lexsort((lam.real[order], lam.imag[order]))]
-    lam, V, W = lam[order], V[:, order], W[order, :]
-    weight = np.where(lam.imag > 0, 2.0, 1.0)
-    Vq = V[:m]
-    rim = np.abs(rim_shapes @ Vq).max(axis=0) if rim_shapes.size else np.zeros(lam.size)
+    lam_k, Vk = lam[order], V[:, order]
+    weight = np.where(lam_k.imag > 0, 2.0, 1.0)
+    columns = (col_re[order], col_im[order])
+    Vq = np.ascontiguousarray(Vk[:m])
+    rim = (
+        np.abs(_real_product(rim_shapes, Vq)).max(axis=0)
+        if rim_shapes.size
+        else np.zeros(lam_k.size)
+    )
     return ModalBasis(
-        eigenvalues=lam,
+        eigenvalues=lam_k,
         weight=weight,
-        right=V,
-        left=W,
-        input_gain=W[:, m:] @ input_shapes.T,
-        output_gain=(output_shapes @ Vq) * weight[None, :],
+        right=Vk,
+        input_gain=_combine(RB, columns, weight),
+        output_gain=_real_product(output_shapes, Vq) * weight[None, :],
         rim_gain=weight * rim,
         dropped=dropped,
-        condition=condition,
+        condition=float(1.0 / rcond),
+        lu=(lu, piv),
+        columns=columns,
     )
 
 
@@ -230,7 +305,7 @@ class BlockPropagator:
         r = np.arange(H)
         p_r = np.exp(np.outer(r * dt, lam))  # (H, k)
         g_r = _zoh_gain(lam, r * dt)  # (H, k)
-        expo = np.outer(np.arange(1, self.chunk + 1) * (H * dt), lam)
+        grow, shrink = _powers(lam * (H * dt), self.chunk)
         hold_input = _zoh_gain(lam, H * dt)[:, None] * G
         # column (p, r): sample r of a hold at probe p
         wz = (C[:, None, :] * p_r[None, :, :]).reshape(n_out * H, k).T  # (k, n_out H)
@@ -239,8 +314,8 @@ class BlockPropagator:
         readout_z[1::2] = -wz.imag
         wu = np.einsum("pm,rm,mi->ipr", C, g_r, G).real.reshape(G.shape[1], n_out * H)
         return _Tables(
-            grow=np.exp(expo),
-            shrink=np.exp(-expo),
+            grow=grow,
+            shrink=shrink,
             hold_input=np.ascontiguousarray(hold_input.T).view(np.float64),
             readout_z=readout_z,
             readout_u=np.ascontiguousarray(wu),
@@ -292,22 +367,22 @@ class BlockPropagator:
                 factor = np.exp(np.outer(self._steps_s, -rate))  # (chunk, |sel|)
         k = self.basis.size
         n_out = self.basis.output_gain.shape[0]
-        c_all = (forces @ t.hold_input).view(np.complex128)  # (J, k): increments per hold
-        zs = np.empty((J + 1, k), dtype=np.complex128)  # z at every hold start, and the end
+        # z at every hold start, and the end; rows 1.. first hold the increments per hold
+        zs = np.empty((J + 1, k), dtype=np.complex128)
         zs[0] = z0
+        np.matmul(forces, t.hold_input, out=zs[1:].view(np.float64))
         pos = 0
         while pos < J:
             m = min(self.chunk, J - pos)
-            c = c_all[pos : pos + m]
+            c = zs[pos + 1 : pos + m + 1]
             c *= t.shrink[:m]
             if factor is not None:
                 c[:, sel] /= factor[:m]
+            c[0] += zs[pos]  # z_(pos+i+1) = P^(i+1) (z_pos + sum_(l<=i) P^-(l+1) c_l)
             np.cumsum(c, axis=0, out=c)
-            c += zs[pos]
             c *= t.grow[:m]
             if factor is not None:
                 c[:, sel] *= factor[:m]
-            zs[pos + 1 : pos + m + 1] = c
             pos += m
         y = zs[:J].view(np.float64) @ t.readout_z
         y += forces @ t.readout_u
@@ -320,6 +395,27 @@ class BlockPropagator:
                 self.basis.input_gain @ forces[-1]
             )
         return np.ascontiguousarray(y), z_end.copy()
+
+
+#: Rows of the power tables computed by exp directly; the others are products of two.
+POWER_TILE = 16
+
+
+def _powers(x: ComplexArray, count: int) -> tuple[ComplexArray, ComplexArray]:
+    """exp((j + 1) x) and exp(-(j + 1) x) for j < count (rows), x (columns).
+
+    Row j = POWER_TILE a + b is exp(POWER_TILE a x) exp((b + 1) x): a product of two exps,
+    within a few ulps of the direct exp (whose argument alone carries (j + 1) ulps).
+    """
+    tile = min(POWER_TILE, count)
+    tiles = -(-count // tile)
+    b = np.arange(1, tile + 1)[:, None] * x  # (tile, k)
+    a = (np.arange(tiles) * tile)[:, None] * x  # (tiles, k)
+    out = []
+    for sign in (1.0, -1.0):
+        table = np.exp(sign * a)[:, None, :] * np.exp(sign * b)[None, :, :]
+        out.append(table.reshape(tiles * tile, x.size)[:count])
+    return out[0], out[1]
 
 
 def _zoh_gain(lam: ComplexArray, t_s: npt.ArrayLike) -> ComplexArray:

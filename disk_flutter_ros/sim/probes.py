@@ -142,8 +142,11 @@ class Runout:
 
     def __call__(self, rotor_angle_rad: FloatArray) -> FloatArray:
         """Runout (m), shape (n_probes, n_samples), at rotor angles (rad)."""
-        cos_sin = np.exp(1j * rotor_angle_rad).view(np.float64).reshape(-1, 2)
-        return self._mix @ cos_sin.T
+        angle = np.asarray(rotor_angle_rad, dtype=np.float64)
+        cos_sin = np.empty((2, angle.size))
+        np.cos(angle, out=cos_sin[0])
+        np.sin(angle, out=cos_sin[1])
+        return self._mix @ cos_sin
 
 
 class FaultInjector:

@@ -9,8 +9,14 @@ Physics per block of ``SimConfig.block_duration_s`` (see :mod:`.integrator`):
 2. The block is integrated at one constant speed: the mid-block achieved speed, rounded
    to ``speed_resolution_rpm`` while the speed changes (exact when it does not), with
    the cutting traction of a ``cut`` segment added to the outer edge. The modal basis
-   (eigen-decomposition) is cached per (speed, traction); when it changes, the physical
-   state x = [q, q'] carries over exactly (projected on the new kept modes).
+   (eigen-decomposition) is cached per (speed, traction) (least recently used dropped
+   beyond ``eigen_cache_size``); when it changes, the physical state x = [q, q'] carries
+   over exactly (projected on the new kept modes). The rounding makes the block speed at
+   most speed_resolution_rpm / 2 off: at the default 10 rpm, a frequency error below
+   0.9 Hz for the default disk, and on a ramp through a flutter zone a probe envelope
+   within about 10-20 % of the unquantized integrator's (tests/test_sim_speedup.py). The
+   bases of the speeds the command will reach are computed ahead in a background thread
+   (``prefetch``), the same bytes as without it.
 3. Forces: band-limited white-noise point forces at fixed points (turbulence), plus a
    cutting point force during cuts (:mod:`.excitation`).
 4. Saturating nonlinearity: every eigenmode j gets an amplitude-dependent damping
@@ -31,8 +37,10 @@ children (the forces; the probe noise), so a seed gives the same bytes every run
 from __future__ import annotations
 
 import math
+import os
 from collections import OrderedDict, deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -66,6 +74,90 @@ NUDGE_RPM = (1e-6, -1e-6, 1e-4, -1e-4)
 #: Amplitude-dependent damping rates below this (1/s) are skipped: they are far below
 #: every mode's own damping (>= 0.01 1/s for any sensible disk) and cost time.
 NONLINEAR_MIN_RATE_1_S = 1e-3
+#: Eigen-decompositions the prefetch thread may hold ahead of the blocks that need them
+#: (about 1 MB each for the default disk), on top of the ``eigen_cache_size`` cached ones.
+PREFETCH_AHEAD = 8
+
+#: (block speed rpm, extra outer traction Pa): what a block's linear system depends on.
+CacheKey = tuple[float, float]
+
+
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@dataclass(frozen=True)
+class _Entry:
+    """A cached linear system: its modal basis, block propagator and eigen solves."""
+
+    basis: ModalBasis
+    propagator: BlockPropagator
+    solves: int
+
+
+class _Prefetcher:
+    """Computes the entries of planned keys in one background thread, in plan order.
+
+    At most ``ahead`` results wait to be taken. Taking a key drops the planned keys
+    before it that were never taken. A key outside the plan (the achieved speed left the
+    command: lock-in) is the caller's to compute, and pauses the prefetch (what was not
+    started yet is dropped) until a planned key is taken again.
+    """
+
+    def __init__(
+        self,
+        compute: Callable[[CacheKey], _Entry],
+        keys: Sequence[CacheKey],
+        ahead: int,
+        start: int = 0,
+    ) -> None:
+        self._compute = compute
+        self._keys = list(keys)
+        self._index = {k: i for i, k in enumerate(self._keys)}
+        self._next = start  # the keys before are planned but left to the caller
+        self._ahead = max(1, ahead)
+        self._paused = False
+        self._pending: dict[CacheKey, Future[_Entry]] = {}
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-eigen")
+        self._fill()
+
+    def _fill(self) -> None:
+        while (
+            not self._paused and self._next < len(self._keys) and len(self._pending) < self._ahead
+        ):
+            key = self._keys[self._next]
+            self._next += 1
+            if key not in self._pending:
+                self._pending[key] = self._pool.submit(self._compute, key)
+
+    def take(self, key: CacheKey) -> _Entry | None:
+        """The entry of ``key`` (waits for it; re-raises its error), None if not planned."""
+        i = self._index.get(key)
+        if i is None:
+            self._pause()
+            return None
+        for k in [k for k in self._pending if self._index[k] < i]:
+            self._pending.pop(k).cancel()
+        fut = self._pending.pop(key, None)
+        self._next = max(self._next, i + 1)
+        self._paused = False
+        self._fill()
+        return None if fut is None else fut.result()
+
+    def _pause(self) -> None:
+        self._paused = True
+        for k in [k for k, fut in self._pending.items() if fut.cancel()]:
+            del self._pending[k]
+            self._next = min(self._next, self._index[k])
+
+    def close(self) -> None:
+        for fut in self._pending.values():
+            fut.cancel()
+        self._pending.clear()
+        self._pool.shutdown(wait=False, cancel_futures=True)
 
 
 @dataclass
@@ -83,7 +175,8 @@ class RunLog:
     lock_changes : list of (float, str)
         (time s, "engaged" or "released") of the drive's lock.
     eigen_solves : int
-        Eigen-decompositions computed during the run (cache misses).
+        Eigen-decompositions computed for the run's blocks (cache misses; one computed
+        ahead by the prefetch thread counts when a block uses it).
     dropped_modes : int
         Most positive-frequency modes dropped by the cut-off in any block.
     """
@@ -144,6 +237,11 @@ class Simulator:
         Seed of every random stream.
     system : DiskSystem, optional
         The model's assembled matrices, if already at hand.
+    prefetch : bool
+        Compute the eigen-decompositions of upcoming blocks (the speeds the command asks
+        for) in one background thread, at most ``PREFETCH_AHEAD`` ahead, while the blocks
+        before them are integrated (LAPACK releases the GIL). The results are the same
+        bytes either way; off on a single-CPU machine.
 
     Raises
     ------
@@ -159,6 +257,7 @@ class Simulator:
         config: SimConfig | None = None,
         seed: int = 0,
         system: DiskSystem | None = None,
+        prefetch: bool = True,
     ) -> None:
         from ..errors import ConfigError
 
@@ -187,47 +286,63 @@ class Simulator:
         )
         self._rim_shapes = rim_matrix(self.system)
         self._max_freq_hz = min(cfg.mode_cutoff_hz, cfg.sample_rate_hz / 2)
-        self._cache: OrderedDict[tuple[float, float], ModalBasis] = OrderedDict()
-        self._propagators: dict[int, BlockPropagator] = {}
+        self._cache: OrderedDict[CacheKey, _Entry] = OrderedDict()
+        self.prefetch = bool(prefetch) and _cpus() > 1
         self.last_run = RunLog()
 
     # -- modal bases -----------------------------------------------------------------------
     def basis(self, speed_rpm: float, traction_pa: float = 0.0) -> ModalBasis:
         """The (cached) kept eigenmodes at ``speed_rpm`` with an extra outer traction (Pa)."""
-        key = (float(speed_rpm), float(traction_pa))
+        return self._entry((float(speed_rpm), float(traction_pa))).basis
+
+    def _entry(self, key: CacheKey, ahead: _Prefetcher | None = None) -> _Entry:
+        """The cached basis and propagator of ``key``: from the cache (least recently used
+        dropped beyond ``eigen_cache_size``), else from the prefetcher, else computed."""
         hit = self._cache.get(key)
         if hit is not None:
             self._cache.move_to_end(key)
             return hit
+        entry = ahead.take(key) if ahead is not None else None
+        if entry is None:
+            entry = self._compute(key)
+        self.last_run.eigen_solves += entry.solves
+        self._cache[key] = entry
+        if len(self._cache) > self.config.eigen_cache_size:
+            self._cache.popitem(last=False)
+        return entry
+
+    def _compute(self, key: CacheKey) -> _Entry:
+        """Eigen-decomposition (nudged off an exceptional point) and propagator of ``key``.
+
+        Reads only the immutable set-up, so the prefetch thread may run it."""
         best = self._solve(key[0], key[1])
+        solves = 1
         for nudge in NUDGE_RPM:
             if best.condition <= CONDITION_LIMIT:
                 break
             trial = self._solve(key[0] + nudge, key[1])
+            solves += 1
             if trial.condition < best.condition:
                 best = trial
-        self._cache[key] = best
-        if len(self._cache) > self.config.eigen_cache_size:
-            _, old = self._cache.popitem(last=False)
-            self._propagators.pop(id(old), None)
-        return best
-
-    def _propagator(self, basis: ModalBasis) -> BlockPropagator:
-        """The block propagator of a cached basis (built once)."""
-        prop = self._propagators.get(id(basis))
-        if prop is None or prop.basis is not basis:
-            cfg = self.config
-            hold = cfg.force_hold_samples
-            prop = BlockPropagator(basis, 1.0 / cfg.sample_rate_hz, hold, cfg.block_samples // hold)
-            self._propagators[id(basis)] = prop
-        return prop
+        cfg = self.config
+        hold = cfg.force_hold_samples
+        prop = BlockPropagator(best, 1.0 / cfg.sample_rate_hz, hold, cfg.block_samples // hold)
+        return _Entry(best, prop, solves)
 
     def _solve(self, speed_rpm: float, traction_pa: float) -> ModalBasis:
-        self.last_run.eigen_solves += 1
         A = state_matrix(self.system, rad_s_from_rpm(speed_rpm), traction_pa)
         return modal_basis(
             A, self._input_shapes, self._output_shapes, self._rim_shapes, self._max_freq_hz
         )
+
+    def _block_speeds(self, speeds_rpm: FloatArray) -> FloatArray:
+        """_block_speed of every block from the speeds at the block edges (the same floats)."""
+        s0, s1 = speeds_rpm[:-1], speeds_rpm[1:]
+        mid = 0.5 * (s0 + s1)
+        q = self.config.speed_resolution_rpm
+        if q == 0:
+            return mid
+        return np.where(s0 == s1, mid, np.round(mid / q) * q)
 
     def _block_speed(self, s0: float, s1: float) -> float:
         mid = 0.5 * (s0 + s1)
@@ -241,7 +356,7 @@ class Simulator:
         """start_ns + round(count / rate seconds), ns."""
         return self.config.start_ns + round(seconds_num * 1e9 / rate)
 
-    def run(self, profile: SpeedProfile | str) -> Iterator[SimEvent]:
+    def run(self, profile: SpeedProfile | str) -> Generator[SimEvent, None, None]:
         """Simulate ``profile``; yield SpeedSample and ProbeFrameData events.
 
         Events come in non-decreasing ``stamp_ns`` order (a speed sample before a frame
@@ -249,7 +364,8 @@ class Simulator:
         ``samples_per_frame`` samples except possibly the last. Speed samples are taken at
         k / speed_rate_hz for times before the profile's end. ``last_run`` is reset at the
         start and filled as the generator is consumed (one run at a time per Simulator;
-        the eigen-decomposition cache is kept across runs).
+        the eigen-decomposition cache is kept across runs). A run left unfinished stops
+        its prefetch thread when the generator is closed (or garbage-collected).
 
         Parameters
         ----------
@@ -260,10 +376,53 @@ class Simulator:
             profile = parse_profile(profile)
         return self._run(profile)
 
-    def _run(self, profile: SpeedProfile) -> Iterator[SimEvent]:
+    def _run(self, profile: SpeedProfile) -> Generator[SimEvent, None, None]:
         cfg = self.config
         log = RunLog()
         self.last_run = log
+        fs = cfg.sample_rate_hz
+        dt = 1.0 / fs
+        block = cfg.block_samples
+        total = max(1, round(profile.duration_s * fs))
+        # blocks on a regular grid, also split at every segment boundary so that a block
+        # never mixes segments (speed linear, traction and cutting constant within it)
+        edges = np.round(profile.boundaries_s[1:-1] * fs).astype(np.int64)
+        starts = np.unique(np.concatenate([np.arange(0, total, block), edges]))
+        starts = starts[(starts >= 0) & (starts < total)]
+        command = profile.speed_rpm(np.append(starts, total) * dt).tolist()
+        mids = 0.5 * (starts + np.append(starts[1:], total)) * dt
+        tractions = profile.traction_pa(mids).tolist()
+        cutting = profile.cutting(mids).tolist()
+        tau_full: FloatArray = np.arange(block, dtype=np.float64) * dt
+
+        ahead: _Prefetcher | None = None
+        if self.prefetch:
+            # the block keys if the achieved speed follows the command (a strong drive)
+            speeds = self._block_speeds(np.asarray(command))
+            plan = dict.fromkeys(zip(speeds.tolist(), tractions, strict=True))
+            keys = [k for k in plan if k not in self._cache]
+            if len(keys) > 1:  # the first one is computed here meanwhile
+                ahead = _Prefetcher(self._compute, keys, PREFETCH_AHEAD, start=1)
+        try:
+            yield from self._blocks(
+                profile, starts, command, tractions, cutting, tau_full, ahead, log
+            )
+        finally:
+            if ahead is not None:
+                ahead.close()
+
+    def _blocks(
+        self,
+        profile: SpeedProfile,
+        starts: npt.NDArray[np.int64],
+        command: list[float],
+        tractions: list[float],
+        cutting: list[bool],
+        tau_full: FloatArray,
+        ahead: _Prefetcher | None,
+        log: RunLog,
+    ) -> Iterator[SimEvent]:
+        cfg = self.config
         fs = cfg.sample_rate_hz
         dt = 1.0 / fs
         block = cfg.block_samples
@@ -275,6 +434,7 @@ class Simulator:
         beta = 0.0 if math.isinf(cfg.saturation_amplitude_m) else cfg.nonlinear_damping_1_s_m2
         lo, hi = np.float32(-cfg.probe_range_m), np.float32(cfg.probe_range_m)
         noise_rms = np.float32(cfg.probe_noise_rms_m)
+        ends = np.append(starts[1:], total)
 
         forces_rng, noise_rng = (
             np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(2)
@@ -306,19 +466,9 @@ class Simulator:
             cfg.drive_catch_up_rpm_s,
         )
 
-        # blocks on a regular grid, also split at every segment boundary so that a block
-        # never mixes segments (speed linear, traction and cutting constant within it)
-        edges = np.round(profile.boundaries_s[1:-1] * fs).astype(np.int64)
-        starts = np.unique(np.concatenate([np.arange(0, total, block), edges]))
-        starts = starts[(starts >= 0) & (starts < total)]
-        ends = np.append(starts[1:], total)
-        command = profile.speed_rpm(np.append(starts, total) * dt).tolist()
-        mids = 0.5 * (starts + ends) * dt
-        tractions = profile.traction_pa(mids).tolist()
-        cutting = profile.cutting(mids).tolist()
-        tau_full = np.arange(block) * dt
-
         key: tuple[float, float] | None = None
+        sigma = np.zeros(0)  # growth rates of the basis' modes, 1/s
+        sigma_max = 0.0  # the largest, >= 0
         basis: ModalBasis | None = None
         prop: BlockPropagator | None = None
         unstable = np.zeros(0, dtype=bool)
@@ -335,8 +485,7 @@ class Simulator:
         while last_speed >= 0 and last_speed / speed_rate >= t_end:
             last_speed -= 1
 
-        def frames(length: int) -> list[ProbeFrameData]:
-            stamp = self._stamp(frame_first, fs)
+        def frames(stamp: int, length: int) -> list[ProbeFrameData]:
             return [
                 ProbeFrameData(
                     p.probe_id, stamp, fs, p.radius_m, p.angle_rad, frame[i, :length].copy()
@@ -368,15 +517,18 @@ class Simulator:
             # 2. the block's linear system
             new_key = (self._block_speed(s0, s1), tractions[ib])
             if new_key != key:
-                new_basis = self.basis(*new_key)
+                entry = self._entry(new_key, ahead)
+                new_basis = entry.basis
                 z = (
                     np.zeros(new_basis.size, dtype=complex)
                     if basis is None
                     else new_basis.from_state(basis.to_state(z))
                 )
                 basis, key = new_basis, new_key
-                prop = self._propagator(basis)
+                prop = entry.propagator
                 unstable = basis.eigenvalues.real > 0
+                sigma = basis.eigenvalues.real
+                sigma_max = max(float(sigma.max(initial=0.0)), 0.0)
                 any_unstable = bool(unstable.any())
                 log.dropped_modes = max(log.dropped_modes, basis.dropped)
                 amps = basis.amplitudes_m(z)
@@ -384,11 +536,17 @@ class Simulator:
             # 3. forces, 4. nonlinearity
             u = forces.take(-(-n // hold), rms_cut if cutting[ib] else rms_idle)
             decay = None
-            if beta > 0:
-                decay = landau_decay_1_s(basis.eigenvalues.real, amps, beta, n * dt)
-                decay[decay < NONLINEAR_MIN_RATE_1_S] = 0.0
-                if not decay.any():
-                    decay = None
+            if beta > 0 and amps.size:
+                # the decay of a mode is at most beta a^2 max(1, e^(2 sigma T)): only the
+                # modes where that reaches the threshold need the exact rate
+                bound = beta * math.exp(2.0 * sigma_max * n * dt)
+                if bound * float(amps.max()) ** 2 >= 0.999 * NONLINEAR_MIN_RATE_1_S:
+                    idx = np.flatnonzero(bound * amps * amps >= 0.999 * NONLINEAR_MIN_RATE_1_S)
+                    rate = landau_decay_1_s(sigma[idx], amps[idx], beta, n * dt)
+                    rate[rate < NONLINEAR_MIN_RATE_1_S] = 0.0
+                    if rate.any():
+                        decay = np.zeros(amps.size)
+                        decay[idx] = rate
             y, z = prop.advance(z, u, n, decay)
             # 5. probes
             tau = tau_full[:n] if n < block else tau_full
@@ -416,19 +574,20 @@ class Simulator:
                     stamp = self._stamp(frame_first, fs)
                     while pending and pending[0].stamp_ns <= stamp:
                         yield pending.popleft()
-                    yield from frames(frame_len)
+                    yield from frames(stamp, frame_len)
                     frame_first += frame_len
                     fill = 0
-            horizon = self._stamp(frame_first, fs)
-            while pending and pending[0].stamp_ns <= horizon:
-                yield pending.popleft()
+            if pending:
+                horizon = self._stamp(frame_first, fs)
+                while pending and pending[0].stamp_ns <= horizon:
+                    yield pending.popleft()
         log.block_start_s.append(t_end)
         log.block_speed_rpm.append(drive.speed_rpm)
         if fill:
             stamp = self._stamp(frame_first, fs)
             while pending and pending[0].stamp_ns <= stamp:
                 yield pending.popleft()
-            yield from frames(fill)
+            yield from frames(stamp, fill)
         yield from pending
 
     def _lock_event(
