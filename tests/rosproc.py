@@ -91,6 +91,22 @@ class Listener:
                 return True
         return done()
 
+    def wait_for_first(self, topic: str, timeout_s: float, log: Path | None = None) -> Any:
+        """Spin until a message arrives on ``topic`` (subscribed before) and return the
+        first one. On a node's latched status this waits until the node is up: it
+        publishes its first status (STALE: no data yet) at start-up, and a late subscriber
+        gets the last one at once. Fails with the node's ``log`` if nothing comes."""
+        box = self.received.setdefault(topic, [])
+        if not self.spin_until(lambda: bool(box), timeout_s):
+            text = log.read_text() if log is not None and log.exists() else ""
+            raise AssertionError(f"nothing on {topic} within {timeout_s:g} s\n{text}")
+        return box[0][1]
+
+    def states(self, topic: str, start: int = 0) -> list[tuple[float, str]]:
+        """(receive time on time.monotonic(), state) of every status received on
+        ``topic`` (FlutterStatus), from the ``start``-th on."""
+        return [(t, m.state) for t, m in self.received.get(topic, [])[start:]]
+
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()

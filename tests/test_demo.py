@@ -60,7 +60,7 @@ def test_demo_stops_every_process_on_ctrl_c(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
-        env=ros_env(73, tmp_path / "log"),
+        env=ros_env(76, tmp_path / "log"),
         cwd=REPO,
         start_new_session=True,
     )

@@ -5,15 +5,17 @@ frames/s, speed with every frame, updates at 10 Hz, spectrum published), with a 
 subscriber process (this file run as a script) that sleeps 0.5 s in every callback on
 the status, safe speed, spectrum and /diagnostics. tests/fault_publisher.py publishes:
 
-1. 5 s at the reference load: the node is never behind by more than one update period
+1. 6 s at the reference load: after the first 2 s (the node's warm-up), the node is
+   never behind by more than one update period in any /diagnostics window
    (``input_max_queue_delay_s`` <= 0.1 s, ``input_status`` without "behind");
 2. 10 s at 10x the frame rate (800 frames/s, 200 kHz in 1000-sample frames): the node
    keeps publishing at its rate, its memory is flat during the burst (ring buffers and
-   bounded queues), and it accounts for every frame: frames published = frames taken in +
-   frames it reports missing (and says "dropping data" if any);
-3. the reference load again; the node is stopped (SIGSTOP) for 1 s and let go: it says it
-   was behind and dropped data (/diagnostics at least WARN), the status names the gap,
-   and it is OK again afterwards.
+   bounded queues), and it drops nothing: its input queue (500 frames, 0.625 s of the
+   burst) holds what arrives while an update runs;
+3. the reference load again; the node is stopped (SIGSTOP) for 3 s and let go: frames
+   are lost meanwhile, and it says it was behind and dropped data (/diagnostics at
+   least WARN), the status names the gap, and it is OK again afterwards. Every frame is
+   accounted for: frames published = frames taken in + frames it reports missing.
 
 The node's bookkeeping of late, missing and lost frames is also checked on its own
 (``InputHealth``, no processes).
@@ -93,11 +95,22 @@ def _schedule(path: Path) -> dict | None:
         return None
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="timing-sensitive: on a loaded 2-core machine the reference-load queue delay can "
-    "exceed one update period (0.1 s) before the burst (seen once in CI); known flaky",
-)
+#: The publisher's phases: reference load, the 10x burst, reference load again (with the
+#: stall in it), in seconds.
+WARMUP_S, BURST_S = 6.0, 10.0
+#: The first seconds of data are the node's warm-up (its first update with data takes
+#: about 0.3 s: first spectra, first map queries): the reference-load bound applies from
+#: then on, until the burst.
+WARMUP_IGNORED_S = 2.0
+#: The stall (SIGSTOP): a node stopped for 1 s loses nothing (the middleware and the
+#: node's input queue hold the 80 frames); stopped for seconds it does: the middleware
+#: gives up on a reader that does not respond (Fast DDS's shared-memory transport
+#: discards what it cannot deliver), and the node must say so. Shorter than the stamp gap
+#: that InputHealth still counts as missing frames (5 s), so every frame is accounted for.
+STALL_S = 3.0
+BURST_FRAMES_PER_S = 800
+
+
 def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
     from test_faults_support import (
         NS,
@@ -111,14 +124,21 @@ def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
         wait_for_status,
     )
 
+    from disk_flutter_ros.bag import qos as qos_table
+
     from rosproc import REPO, processes, ros_env
 
+    # The input queue holds 0.5 s of the burst (the node's slowest update, ~70 ms, and
+    # scheduling hiccups) and is bounded: about 2 MB of 1000-sample frames.
+    assert qos_table.PROBE_INPUT["depth"] >= 0.5 * BURST_FRAMES_PER_S
+    assert qos_table.PROBE_INPUT["depth"] * 1000 * 4 < 4_000_000
     env = ros_env(DOMAIN, tmp_path / "log")
     listener = listener_for(DOMAIN)
     sched_path = tmp_path / "schedule.json"
     slow_out = tmp_path / "slow.json"
     now = lambda: listener.node.get_clock().now().nanoseconds  # noqa: E731
     period_s = 0.1
+    good_s = 3.0 + STALL_S + 5.0
     try:
         with processes() as start:
             node_log = tmp_path / "node.log"
@@ -143,11 +163,11 @@ def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
                     "--faults",
                     "burst10x",
                     "--warmup-s",
-                    "5",
+                    str(WARMUP_S),
                     "--bad-s",
-                    "10",
+                    str(BURST_S),
                     "--good-s",
-                    "7",
+                    str(good_s),
                     "--schedule",
                     str(sched_path),
                 ],
@@ -156,7 +176,7 @@ def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
             )
             rss: dict[str, dict[str, int]] = {}
             t_stop = t_cont = None
-            deadline = time.monotonic() + 60.0
+            deadline = time.monotonic() + 90.0
             while pub.poll() is None and time.monotonic() < deadline:
                 listener.spin_until(lambda: False, 0.2)
                 sched = _schedule(sched_path)
@@ -167,14 +187,14 @@ def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
                 t = (now() - burst["start_ns"]) / 1e9
                 if "burst_3s" not in rss and t >= 3.0:
                     rss["burst_3s"] = rss_kb(node.pid)
-                if "burst_9s" not in rss and t >= 9.5:
+                if "burst_9s" not in rss and t >= BURST_S - 0.5:
                     rss["burst_9s"] = rss_kb(node.pid)
-                ended = (burst["end_ns"] - burst["start_ns"]) / 1e9 > 9.5
+                ended = (burst["end_ns"] - burst["start_ns"]) / 1e9 > BURST_S - 0.5
                 t_end = (now() - burst["end_ns"]) / 1e9
                 if t_stop is None and ended and t_end >= 3.0:
-                    os.killpg(node.pid, signal.SIGSTOP)  # the node stalls for 1 s
+                    os.killpg(node.pid, signal.SIGSTOP)  # the node stalls
                     t_stop = now()
-                    time.sleep(1.0)
+                    time.sleep(STALL_S)
                     os.killpg(node.pid, signal.SIGCONT)
                     t_cont = now()
             assert pub.wait(timeout=10) == 0, (tmp_path / "pub.log").read_text()
@@ -191,22 +211,31 @@ def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
     assert sched is not None and sched["end_ns"] is not None
     burst = sched["faults"][0]
     b0, b1 = burst["start_ns"], burst["end_ns"]
-    assert (b1 - b0) / 1e9 > 9.5
+    assert (b1 - b0) / 1e9 > BURST_S - 0.5
     assert t_stop is not None and t_cont is not None
     sts = statuses(listener)
     diags = diagnostics(listener)
+    # Kept with the test's temporary files, for a look at a failure: every window's values.
+    (tmp_path / "diagnostics.json").write_text(
+        json.dumps({"burst": [b0, b1], "stall": [t_stop, t_cont], "rss": rss, "diags": diags})
+    )
     info = f"rss {rss}\n{timeline(sts, b0)}"
 
-    # 1. Reference load: never behind by more than one update period.
-    reference = [
-        d for d in diags if b0 - 3_000_000_000 <= d[0] < b0 or b1 + 2_000_000_000 <= d[0] < t_stop
-    ]
-    assert len(reference) >= 6, info
-    for stamp, _lvl, _msg, kv in reference:
-        assert float(kv["input_max_queue_delay_s"]) <= period_s, (stamp - b0, kv)
-        assert "behind" not in kv["input_status"], (stamp - b0, kv)
+    def window(d: tuple) -> str:
+        return f"{(d[0] - b0) / 1e9:+.1f} s: {d[3]}"
 
-    # 2. The burst: the node keeps its update rate, and its memory is flat.
+    # 1. Reference load, after the warm-up: never behind by more than one update period,
+    # in any /diagnostics window (the worst frame of each).
+    w0 = b0 - round((WARMUP_S - WARMUP_IGNORED_S) * 1e9)
+    reference = [d for d in diags if w0 <= d[0] < b0 or b1 + 2_000_000_000 <= d[0] < t_stop]
+    assert len(reference) >= 8, info
+    queue_delays = sorted(float(d[3]["input_max_queue_delay_s"]) for d in reference)
+    for d in reference:
+        assert float(d[3]["input_max_queue_delay_s"]) <= period_s, window(d)
+        assert "behind" not in d[3]["input_status"], window(d)
+
+    # 2. The burst: the node keeps its update rate, its memory is flat, and it drops
+    # nothing (its input queue holds the frames that arrive during an update).
     during = [s for s in sts if b0 <= s.stamp_ns <= b1]
     assert len(during) >= 8 * (b1 - b0) / 1e9, (len(during), info)
     # Flat: the peak (VmHWM) no longer rises after the first 3 s of the burst.
@@ -214,22 +243,27 @@ def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
     assert rss["end"]["VmHWM"] - rss["before"]["VmRSS"] < 300_000, info
     assert rss["end"]["VmRSS"] < rss["burst_9s"]["VmRSS"] + 30_000, info
     assert any(s.state == "OK" and b1 < s.stamp_ns < t_stop for s in sts), info
+    before_stall = [d for d in diags if d[0] < t_stop]
+    burst_missing = int(before_stall[-1][3]["input_missing_frames"])
+    assert burst_missing == 0, [window(d) for d in before_stall if d[0] >= b0]
+    assert not any("dropping data" in d[3]["input_status"] for d in before_stall), info
+    burst_queue = max(float(d[3]["input_max_queue_delay_s"]) for d in diags if b0 <= d[0] <= b1)
 
     # Every frame is accounted for: taken in, or reported missing.
     last = diags[-1][3]
     taken, missing = int(last["input_frames"]), int(last["input_missing_frames"])
     published = sched["published"]["probe"]
     assert taken + missing == published, (taken, missing, published, last)
-    if missing:
-        assert any("dropping data" in d[3]["input_status"] for d in diags), info
 
     # 3. The stall: behind and dropping data said in /diagnostics, the gap in the status,
     # then OK again.
+    assert missing > 0, last  # the stall did lose frames (see STALL_S)
     after = [d for d in diags if t_cont <= d[0] <= t_cont + 3_000_000_000]
     said = [d for d in after if "behind" in d[3]["input_status"]]
     assert said, [d[3]["input_status"] for d in after]
     assert said[0][1] >= 1 and "Node input: behind" in said[0][2], said[0]
-    assert any("dropping data" in d[3]["input_status"] for d in after), after
+    dropping = [d for d in after if "dropping data" in d[3]["input_status"]]
+    assert dropping and all(d[1] >= 1 for d in dropping), after
     assert any(
         s.state != "OK" and "gap" in s.message
         for s in sts
@@ -241,14 +275,18 @@ def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
     counts = json.loads(slow_out.read_text())
     assert sum(counts.values()) >= 10, counts
     print(
-        f"\nload: frames published {published}, taken {taken}, reported missing {missing}; "
-        f"statuses during the burst {len(during)}; RSS kB {rss}; slow subscriber {counts}"
+        f"\nload: reference-load worst queue delay per window: median "
+        f"{1e3 * queue_delays[len(queue_delays) // 2]:.1f} ms, max {1e3 * queue_delays[-1]:.1f} ms"
+        f" ({len(reference)} windows); burst: frames missing {burst_missing}, worst queue "
+        f"delay {1e3 * burst_queue:.0f} ms, statuses {len(during)}; after the {STALL_S:g} s "
+        f"stall: frames published {published}, taken {taken}, reported missing {missing}; "
+        f"RSS kB {rss}; slow subscriber {counts}"
     )
 
 
 def test_input_health_counts_late_missing_and_lost_frames():
     """The node's input bookkeeping (pure; the DDS test above shows it end to end)."""
-    from disk_flutter_ros.ros.node import InputHealth
+    from disk_flutter_ros.ros.input_health import InputHealth
 
     ms = 1_000_000
     h = InputHealth(period_ns=100 * ms)

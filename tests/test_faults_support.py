@@ -87,8 +87,8 @@ def diagnostics(listener: Listener) -> list[tuple[int, int, str, dict[str, str]]
 
 
 def wait_for_status(listener: Listener, timeout_s: float, log: Path) -> None:
-    ok = listener.spin_until(lambda: bool(listener.received.get(STATUS_TOPIC)), timeout_s)
-    assert ok, f"no status from the node:\n{log.read_text() if log.exists() else ''}"
+    """Until the node's first (latched) status arrives: the node is up."""
+    listener.wait_for_first(STATUS_TOPIC, timeout_s, log)
 
 
 def wait_for_state(listener: Listener, state: str, timeout_s: float, after_ns: int = 0) -> bool:

@@ -4,6 +4,9 @@ A publisher process sends speed and probe frames through the first flutter zone;
 test process, a separate subscriber, must see WARN then ERROR on /diagnostics and on the
 status topic, a safe speed outside the zone, the latched status for a late subscriber,
 and STALE within the timeout once the publisher stops.
+
+Also: run-time parameter validation (domain 65), and the QoS profiles the node uses come
+from the one table in bag/qos.py (an in-process node, domain 63).
 """
 
 from __future__ import annotations
@@ -62,18 +65,17 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
                 env,
                 tmp_path / "node.log",
             )
-            status = listener.received[f"{NS}/flutter_status"]
+            status_topic = f"{NS}/flutter_status"
+            status = listener.received[status_topic]
             # The node publishes STALE (no data) at start-up: wait until it is up.
-            assert listener.spin_until(lambda: len(status) > 0, 30.0), (
-                tmp_path / "node.log"
-            ).read_text()
-            assert status[0][1].state == "STALE" and status[0][1].level == 3
+            first = listener.wait_for_first(status_topic, 30.0, tmp_path / "node.log")
+            assert first.state == "STALE" and first.level == 3
             pub = start(
                 [str(REPO / "tests" / "ros_scenario_publisher.py"), str(map_file), NS],
                 env,
                 tmp_path / "pub.log",
             )
-            states = lambda: [m.state for _, m in status]  # noqa: E731
+            states = lambda: [s for _, s in listener.states(status_topic)]  # noqa: E731
             diag = listener.received["/diagnostics"]
             assert listener.spin_until(lambda: "FLUTTER" in states() and 2 in levels(diag), 30.0), (
                 states()
@@ -104,10 +106,8 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
             # A late subscriber gets the latched status at once.
             late = Listener(DOMAIN, "late_listener")
             try:
-                late.subscribe(FlutterStatus, f"{NS}/flutter_status", qos.LATCHED)
-                got = late.received[f"{NS}/flutter_status"]
-                assert late.spin_until(lambda: len(got) > 0, 10.0)
-                assert got[0][1].state in ("FLUTTER", "LOCKED_IN")
+                late.subscribe(FlutterStatus, status_topic, qos.LATCHED)
+                assert late.wait_for_first(status_topic, 10.0).state in ("FLUTTER", "LOCKED_IN")
             finally:
                 late.close()
 
@@ -115,7 +115,8 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
             pub.wait(timeout=60)
             t_stop = time.monotonic()
             assert listener.spin_until(lambda: states()[-1] == "STALE", 10.0), states()[-5:]
-            t_stale = next(t for t, m in status if m.state == "STALE" and t > t_error)
+            seen_at = listener.states(status_topic)
+            t_stale = next(t for t, s in seen_at if s == "STALE" and t > t_error)
             assert t_stale - t_stop < 1.0 + 1.0  # timeout 1 s + one update + transport
             assert node.poll() is None, "the node must keep running"
         assert node.returncode == 0, (tmp_path / "node.log").read_text()
@@ -191,3 +192,46 @@ def test_params_file_and_run_time_parameter_validation(map_file, tmp_path):
             assert v.double_value == 52.0
     finally:
         listener.close()
+
+
+def test_qos_profiles_come_from_the_one_table(default_map):
+    """ros/qos.py's rclpy profiles are built from bag/qos.py's table (what bags record as
+    offered_qos_profiles): every profile, every policy the table sets; the sensor profile
+    is rclpy's own; and the node subscribes to the probe frames with the deeper input
+    queue (0.5 s of the 10x burst at least, bounded)."""
+    import rclpy
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+
+    from disk_flutter_ros.bag import qos as table
+    from disk_flutter_ros.ros import qos
+    from disk_flutter_ros.ros.node import MonitorNode
+    from disk_flutter_ros.ros.recorder import RECORDED_TOPICS, qos_dict
+    from disk_flutter_ros.vocabulary import PROBE_TOPIC
+
+    built = {n: v for n, v in vars(qos).items() if isinstance(v, QoSProfile)}
+    assert set(built) == set(table.TABLE)  # no profile written beside the table
+    for name, p in built.items():
+        got, want = qos_dict(p), getattr(table, name)
+        assert {k: got[k] for k in table.POLICIES} == {k: want[k] for k in table.POLICIES}, name
+        assert want == table.profile(*table.TABLE[name]), name
+    assert qos_profile_sensor_data == qos.SENSOR
+    assert table.for_topic("/saw9/probes") == table.PROBES  # bags record the offer
+    assert qos.offered("/saw9/probes") == qos.PROBES
+    assert qos.subscribed("probes") == qos.PROBE_INPUT
+    assert qos.subscribed("/diagnostics") == qos.DIAGNOSTICS
+    assert qos.subscribed("/saw9/flutter_status") == qos.LATCHED
+    recorded = {t: p for t, _, p in RECORDED_TOPICS}
+    assert recorded[PROBE_TOPIC] == qos.PROBE_INPUT
+    assert 0.5 * table.BURST_FRAMES_PER_S <= qos.PROBE_INPUT.depth <= 1000
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN - 1)
+    try:
+        node = MonitorNode(default_map, context=context)
+        try:
+            subs = {s.topic_name: s.qos_profile for s in node.subscriptions}
+            assert subs[f"/saw1/{PROBE_TOPIC}"] == qos.PROBE_INPUT, subs
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

@@ -57,16 +57,21 @@ from .types import message_class
 
 RECORDER_NODE_NAME = "bag_recorder"
 
-#: (topic relative to the saw namespace, or absolute), type, QoS the project publishes with.
-RECORDED_TOPICS: tuple[tuple[str, str, QoSProfile], ...] = (
-    (SPEED_TOPIC, "disk_flutter_msgs/msg/SpindleSpeed", qos.SENSOR),
-    (SPEED_RPM_TOPIC, "std_msgs/msg/Float64", qos.SENSOR),
-    (PROBE_TOPIC, "disk_flutter_msgs/msg/ProbeFrame", qos.PROBES),
-    (STATUS_TOPIC, "disk_flutter_msgs/msg/FlutterStatus", qos.LATCHED),
-    (SAFE_SPEED_TOPIC, "disk_flutter_msgs/msg/SafeSpeed", qos.LATCHED),
-    (SPECTRUM_TOPIC, "disk_flutter_msgs/msg/Spectrum", qos.SENSOR),
-    (DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", qos.DIAGNOSTICS),
-    (CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", qos.CLOCK),
+#: (topic relative to the saw namespace, or absolute), type, and the QoS to subscribe with
+#: when no publisher says otherwise: the project's table (bag/qos.py: the offered profile,
+#: the node's deeper input queue for the probe frames).
+RECORDED_TOPICS: tuple[tuple[str, str, QoSProfile], ...] = tuple(
+    (topic, type_name, qos.subscribed(topic))
+    for topic, type_name in (
+        (SPEED_TOPIC, "disk_flutter_msgs/msg/SpindleSpeed"),
+        (SPEED_RPM_TOPIC, "std_msgs/msg/Float64"),
+        (PROBE_TOPIC, "disk_flutter_msgs/msg/ProbeFrame"),
+        (STATUS_TOPIC, "disk_flutter_msgs/msg/FlutterStatus"),
+        (SAFE_SPEED_TOPIC, "disk_flutter_msgs/msg/SafeSpeed"),
+        (SPECTRUM_TOPIC, "disk_flutter_msgs/msg/Spectrum"),
+        (DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray"),
+        (CLOCK_TOPIC, "rosgraph_msgs/msg/Clock"),
+    )
 )
 
 _STAMP = struct.Struct("<iI")
@@ -111,7 +116,8 @@ def qos_dict(p: QoSProfile) -> dict[str, Any]:
 def adapted_qos(offers: Sequence[QoSProfile], default: QoSProfile) -> QoSProfile:
     """rosbag2's subscription QoS for a set of publisher offers: reliable / transient-local
     only if every publisher offers it (so the subscription matches them all); the history
-    depth is the project profile's, at least 100 (a recorder must not drop bursts)."""
+    depth is the project profile's (the table's subscription depth: 500 for the probe
+    frames), at least 100 (a recorder must not drop bursts)."""
     reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
     latched = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
     return QoSProfile(
