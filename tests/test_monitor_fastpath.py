@@ -1,9 +1,12 @@
 """The fast paths of the monitor give the same values as the plain computations.
 
 Welch segments reused across windows (WelchEstimator / welch_spectra) and batched peak
-search (find_peaks_many) against welch_spectrum / find_peaks; the bisection in
-TimeSeries.since; the ring's absolute sample count; the incremental growth history
-against the plain regression (log_slope); the cached sample-rate check.
+search (find_peaks_many) against welch_spectrum / find_peaks, and the peak search against
+a plain bin-by-bin search; the bisection in TimeSeries.since; the ring's absolute sample
+count; the incremental growth history against the plain regression (log_slope), and the
+batched growth rates of several histories against one by one; matching and merging many
+peaks at once against match_peak and a plain greedy merge; the cached sample-rate check,
+float32 samples read as they are; the medians against np.median.
 """
 
 from __future__ import annotations
@@ -12,17 +15,30 @@ import math
 
 import numpy as np
 import pytest
+from test_monitor_support import toy_map
 
 from disk_flutter_ros.monitor import MonitorConfig
+from disk_flutter_ros.monitor.assessment import Peak
 from disk_flutter_ros.monitor.buffers import RingBuffer, TimeSeries
-from disk_flutter_ros.monitor.growth import GrowthHistory, log_slope
+from disk_flutter_ros.monitor.growth import GrowthHistory, growth_rates, log_slope
+from disk_flutter_ros.monitor.lockin import _median
+from disk_flutter_ros.monitor.matching import (
+    line_table,
+    match_peak,
+    match_peaks,
+    merge_order,
+    merge_peaks,
+)
 from disk_flutter_ros.monitor.spectrum import (
     TINY_M,
+    RawPeak,
     Spectrum,
     SpectrumRequest,
     WelchEstimator,
+    _row_medians,
     find_peaks,
     find_peaks_many,
+    peak_table,
     welch_spectra,
     welch_spectrum,
 )
@@ -207,3 +223,152 @@ def test_sample_checks_and_the_cached_rate_check():
     assert problems == {} and x is not None
     assert "2 of 3" in sample_problems([0.0, np.nan, np.inf], cfg)[1]["nan"]
     assert "saturated" in sample_problems([0.0, -cfg.saturation_m], cfg)[1]
+
+
+def _plain_peaks(spec: Spectrum, snr: float, min_amp: float, max_peaks: int) -> list[RawPeak]:
+    """find_peaks bin by bin: strong, largest of the five bins around it (bins beyond the
+    ends count as -inf), above its left neighbour; strongest first (ties: higher bin)."""
+    a, line, n = spec.amplitude_m.tolist(), spec.line_amplitude_m.tolist(), spec.freq_hz.size
+    thr = snr * spec.noise_floor_m
+
+    def at(k: int) -> float:
+        return a[k] if 0 <= k < n else -math.inf
+
+    found = []
+    for k in range(n):
+        strong = a[k] >= thr and line[k] >= min_amp and (thr > 0 or a[k] > 0)
+        if strong and a[k] > at(k - 1) and all(a[k] >= at(j) for j in (k - 2, k + 1, k + 2)):
+            found.append(k)
+    found.sort(key=lambda k: (line[k], k), reverse=True)
+    out = []
+    for k in found[:max_peaks]:
+        delta = 0.0
+        if 0 < k < n - 1:
+            lm, l0, lp = (math.log(max(a[j], TINY_M)) for j in (k - 1, k, k + 1))
+            denom = lm - 2.0 * l0 + lp
+            if denom < 0:
+                delta = min(max(0.5 * (lm - lp) / denom, -0.5), 0.5)
+        out.append(RawPeak(float(spec.freq_hz[k]) + delta * spec.resolution_hz, line[k], k))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_peak_search_equals_the_plain_search(seed):
+    rng = np.random.default_rng(seed)
+    specs = []
+    for j in range(5):
+        n = int(rng.integers(3000, 8000))
+        t = np.arange(n) / FS
+        x = 1e-7 * rng.standard_normal(n) + (1e-3 if j == 2 else 0.0)
+        for _ in range(int(rng.integers(0, 12))):
+            x += rng.uniform(1e-7, 3e-5) * np.sin(2 * np.pi * rng.uniform(1, 900) * t + j)
+        spec = welch_spectrum(f"p{j}", x, FS, 10**9, 0.0, *BAND)
+        assert spec is not None
+        specs.append(spec)
+    specs.append(welch_spectrum("q", _signal(3000, seed=seed), 1000.0, 10**9, 0.0, *BAND))
+    for snr, min_amp, max_peaks in [(6.0, 2e-7, 8), (3.0, 0.0, 3), (0.0, 0.0, 20), (6.0, 2e-7, 0)]:
+        want = [_plain_peaks(s, snr, min_amp, max_peaks) for s in specs]
+        assert find_peaks_many(specs, snr, min_amp, max_peaks) == want
+        table = peak_table(specs, snr, min_amp, max_peaks)
+        assert table.spectrum.tolist() == [i for i, w in enumerate(want) for _ in w]
+        assert table.bin_index.tolist() == [p.index for w in want for p in w]
+    assert peak_table([], 6.0, 2e-7, 8).freq_hz.size == 0
+
+
+def test_batched_growth_rates_equal_one_history_at_a_time():
+    rng = np.random.default_rng(8)
+    hs = [GrowthHistory(window_s=3.0, min_points=5, maxlen=12) for _ in range(4)]
+    for i in range(30):
+        for k, h in enumerate(hs):
+            if k == 3 and i < 20:
+                continue  # a history filling up later: another selection (grouped alone)
+            line = 1e-6 * np.exp((0.1 + 0.2 * k) * i * 0.2) * (1 + 0.1 * rng.random(50))
+            h.add(_spec(10**10 + i * 200_000_000 + (k == 2), line))  # k = 2: other times
+        which = np.repeat(np.arange(4), [3, 0, 2, 4])
+        freqs = rng.uniform(-5.0, 60.0, which.size)  # some outside the grid (NaN)
+        tols = rng.uniform(1.0, 3.0, which.size)
+        got = growth_rates(hs, which, freqs, tols)
+        want = np.concatenate(
+            [hs[k].rates(freqs[which == k].tolist(), tols[which == k].tolist()) for k in range(4)]
+        )
+        assert np.array_equal(got, want, equal_nan=True), i
+        if i == 29:
+            assert np.isfinite(got).sum() >= 6
+    assert growth_rates(hs, np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0)).size == 0
+
+
+def test_matching_many_peaks_equals_match_peak():
+    fmap, cfg = toy_map(), MonitorConfig(runout_orders=2)
+    rng = np.random.default_rng(3)
+    for speed in [math.nan, 0.0, 600.0, 1500.0, 2500.0, 99999.0]:
+        lines = fmap.predicted_lines(speed) if math.isfinite(speed) else []
+        table = line_table(lines, cfg)
+        f = [ln.freq_hz + d for ln in lines for d in (0.0, 0.4, 3.0)]
+        f += [speed / 60.0, speed / 30.0 + 0.1, 1.0, 7.77]
+        f += rng.uniform(0.0, 200.0, 10).tolist()
+        a = rng.uniform(1e-7, 1e-4, len(f)).tolist()
+        g = rng.normal(size=len(f)).tolist()
+        pid = [f"p{i % 3}" for i in range(len(f))]
+        got = match_peaks(f, a, g, pid, table, speed, cfg)
+        want = tuple(match_peak(f[i], a[i], lines, speed, cfg, g[i], pid[i]) for i in range(len(f)))
+        assert got == want
+        assert {p.kind for p in got} >= {"unexplained"}
+
+
+def test_merge_order_equals_the_plain_greedy_merge():
+    cfg = MonitorConfig()
+    rng = np.random.default_rng(4)
+    for trial in range(50):
+        n = int(rng.integers(0, 40))
+        f = rng.uniform(1.0, 80.0, n).round(1).tolist()  # close and equal frequencies
+        a = rng.choice([1e-6, 2e-6, 3e-6], n).tolist()  # equal amplitudes: order kept
+        peaks = [Peak(x, y, "", "unexplained") for x, y in zip(f, a, strict=True)]
+        kept: list[Peak] = []
+        for p in sorted(peaks, key=lambda p: p.amplitude_m, reverse=True):
+            if any(abs(p.freq_hz - q.freq_hz) <= cfg.match_tolerance(q.freq_hz) for q in kept):
+                continue
+            kept.append(p)
+            if len(kept) >= trial % 10:
+                break
+        order = merge_order(f, a, cfg, trial % 10)
+        assert [peaks[i] for i in order] == kept
+        assert merge_peaks(peaks, cfg, trial % 10) == tuple(kept)
+
+
+def test_float32_samples_are_read_as_they_are():
+    cfg = MonitorConfig()
+    x32 = np.array([1e-6, -2e-6, 3e-7], dtype=np.float32)
+    x, problems = sample_problems(x32, cfg)
+    assert problems == {} and x is x32
+    x, problems = sample_problems(x32.astype(np.float64), cfg)
+    assert problems == {} and x is not None and x.dtype == np.float64
+    bad = np.array([0.0, cfg.saturation_m], dtype=np.float32)
+    assert sample_problems(bad, cfg)[1] == sample_problems(bad.astype(np.float64), cfg)[1]
+    assert sample_problems(np.zeros(2, dtype=np.int16), cfg)[0].dtype == np.float64
+    ring = RingBuffer(4)
+    ring.extend(x32)
+    assert ring.latest(3).tolist() == x32.astype(np.float64).tolist()
+
+
+def test_medians_equal_numpy():
+    rng = np.random.default_rng(6)
+    for n in (1, 2, 5, 6, 1999, 2000):
+        a = rng.random((3, n))
+        a[1, : n // 2] = 0.5  # ties
+        finite = np.isfinite(a).all(axis=1)
+        assert _row_medians(a, finite) == [float(np.median(r)) for r in a]
+        assert _median(a[0].tolist()) == float(np.median(a[0]))
+    a = np.array([[1.0, np.nan, 2.0]])
+    assert math.isnan(_row_medians(a, np.array([False]))[0])
+
+
+def test_time_series_last_reads_back_what_was_stored():
+    ts = TimeSeries(3)
+    assert ts.last() is None
+    ts.append(5, 1.5)
+    assert ts.last() == (5, 1.5)
+    ts.append(np.int64(7), np.float32(0.1))
+    assert ts.last() == (7, float(np.float32(0.1)))
+    assert type(ts.last()[0]) is int and type(ts.last()[1]) is float
+    ts.clear()
+    assert ts.last() is None

@@ -41,6 +41,9 @@ class Condition:
     hold: bool
 
 
+_FALSE = Condition(False, False)
+
+
 @dataclass
 class _Latch:
     raised: bool = False
@@ -78,7 +81,7 @@ class AlarmStateMachine:
         Conditions missing from ``conditions`` count as false.
         """
         for s, latch in self._latches.items():
-            c = conditions.get(s, Condition(False, False))
+            c = conditions.get(s, _FALSE)
             if not latch.raised:
                 latch.streak = latch.streak + 1 if c.entry else 0
                 need = 1 if s in IMMEDIATE else self._confirm

@@ -52,18 +52,21 @@ class RingBuffer:
         if n == 0:
             return
         self.written += n
-        if n > self.capacity:
-            x = x[-self.capacity :]
-            n = self.capacity
-        cap, p = self.capacity, self._pos
-        first = min(n, cap - p)
-        self._data[p : p + first] = x[:first]
-        self._data[p + cap : p + cap + first] = x[:first]
-        rest = n - first
-        if rest:
-            self._data[:rest] = x[first:]
-            self._data[cap : cap + rest] = x[first:]
-        self._pos = (p + n) % cap
+        cap, p, data = self.capacity, self._pos, self._data
+        if n > cap:
+            x = x[-cap:]
+            n = cap
+        end = p + n
+        if end <= cap:  # the usual case: no wrap
+            data[p:end] = x
+            data[p + cap : end + cap] = x
+        else:
+            first = cap - p
+            data[p:cap] = x[:first]
+            data[p + cap :] = x[:first]
+            data[: n - first] = x[first:]
+            data[cap : cap + n - first] = x[first:]
+        self._pos = end % cap
         self.count = min(self.count + n, cap)
 
     def latest(self, n: int) -> FloatArray:
@@ -98,28 +101,33 @@ class TimeSeries:
         self.count = 0
         self._sorted = True  # stamps held are non-decreasing (the usual case)
         self._last_t: int | None = None
+        self._last: tuple[int, float] | None = None  # the newest sample, as read back
 
     def clear(self) -> None:
         self._pos = 0
         self.count = 0
         self._sorted = True
         self._last_t = None
+        self._last = None
 
     def append(self, stamp_ns: int, value: float) -> None:
         if self._last_t is not None and stamp_ns < self._last_t:
             self._sorted = False
         self._last_t = stamp_ns
-        self._t[self._pos] = stamp_ns
-        self._v[self._pos] = value
-        self._pos = (self._pos + 1) % self.capacity
-        self.count = min(self.count + 1, self.capacity)
+        pos = self._pos
+        self._t[pos] = stamp_ns
+        self._v[pos] = value
+        if type(stamp_ns) is int and type(value) is float:  # stored exactly
+            self._last = (stamp_ns, value)
+        else:
+            self._last = (int(self._t[pos]), float(self._v[pos]))
+        self._pos = (pos + 1) % self.capacity
+        if self.count < self.capacity:
+            self.count += 1
 
     def last(self) -> tuple[int, float] | None:
         """The newest (stamp_ns, value), or None when empty."""
-        if self.count == 0:
-            return None
-        i = (self._pos - 1) % self.capacity
-        return int(self._t[i]), float(self._v[i])
+        return self._last if self.count else None
 
     def since(self, start_ns: int) -> tuple[IntArray, FloatArray]:
         """Copies of the samples with stamp >= ``start_ns``, oldest first."""
@@ -133,16 +141,16 @@ class TimeSeries:
         cap, pos, count = self.capacity, self._pos, self.count
         first = (pos - count) % cap
         if first + count <= cap:
-            i = first + int(np.searchsorted(self._t[first : first + count], start_ns))
+            i = first + int(self._t[first : first + count].searchsorted(start_ns))
             return self._t[i : first + count].copy(), self._v[i : first + count].copy()
         older = self._t[first:]  # then self._t[:pos]
         if older.size and older[-1] >= start_ns:
-            i = first + int(np.searchsorted(older, start_ns))
+            i = first + int(older.searchsorted(start_ns))
             return (
                 np.concatenate((self._t[i:], self._t[:pos])),
                 np.concatenate((self._v[i:], self._v[:pos])),
             )
-        i = int(np.searchsorted(self._t[:pos], start_ns))
+        i = int(self._t[:pos].searchsorted(start_ns))
         return self._t[i:pos].copy(), self._v[i:pos].copy()
 
 

@@ -40,6 +40,8 @@ class FaultLog:
 
     def clear_source(self, source: str, kinds: frozenset[str] | None = None) -> None:
         """Clear every active fault of ``source`` (only ``kinds`` if given)."""
+        if not self._active:
+            return
         for key in [k for k in self._active if k[0] == source]:
             if kinds is None or key[1] in kinds:
                 self.clear(key)

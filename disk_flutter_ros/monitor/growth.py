@@ -112,9 +112,16 @@ class GrowthHistory:
         if self._sel is None and len(self._slots) >= self._min_points:
             slots, ends = self._slots, self._ends
             end = ends[slots[-1]]
-            t = np.array([(ends[j] - end) * 1e-9 for j in slots])
-            tc = t - np.add.reduce(t) / t.size  # t - t.mean()
-            self._sel = _Selection(np.array(slots, dtype=np.intp), tc, float(np.dot(tc, tc)))
+            key = tuple([ends[j] - end for j in slots])
+            times = _TIMES.get(key)
+            if times is None:
+                t = np.array([d * 1e-9 for d in key])
+                tc = t - np.add.reduce(t) / t.size  # t - t.mean()
+                tc.flags.writeable = False  # shared by every history
+                if len(_TIMES) >= _TIMES_MAX:
+                    _TIMES.clear()
+                times = _TIMES[key] = (tc, float(np.dot(tc, tc)))
+            self._sel = _Selection(np.array(slots, dtype=np.intp), times[0], times[1], key)
         return self._sel
 
     def rates(self, freqs_hz: Sequence[float], tolerances_hz: Sequence[float]) -> list[float]:
@@ -122,38 +129,105 @@ class GrowthHistory:
         frequency; NaN while fewer than ``min_points`` comparable spectra exist."""
         if len(freqs_hz) != len(tolerances_hz):
             raise ValueError("freqs_hz and tolerances_hz differ in length")
-        sel = self._comparable()
-        if sel is None or not len(freqs_hz):
-            return [math.nan for _ in freqs_hz]
-        last = self._specs[self._pos - 1]
-        assert last is not None and self._rows is not None
-        f0, df, nb = float(last.freq_hz[0]), last.resolution_hz, last.freq_hz.size
-        los, his, use = [], [], []
-        for i, (f, tol) in enumerate(zip(freqs_hz, tolerances_hz, strict=True)):
-            lo = max(math.floor((f - tol - f0) / df), 0)
-            hi = min(math.ceil((f + tol - f0) / df), nb - 1)
-            if hi >= lo:
-                los.append(lo)
-                his.append(hi)
-                use.append(i)
-        out = [math.nan] * len(freqs_hz)
-        if not use or sel.ss <= 0.0:
-            return out
-        # Bins lo..hi of each frequency (its last bin repeated up to the widest range).
-        lo_a, hi_a = np.array(los), np.array(his)
-        cols = np.minimum(lo_a[:, None] + np.arange(int((hi_a - lo_a).max()) + 1), hi_a[:, None])
-        peak = self._rows[sel.slots[:, None, None], cols].max(axis=2)  # (spectra, freqs)
-        # log_slope of each column: ln(max(amplitude, TINY_M)) regressed on the times.
-        y = np.log(np.maximum(peak, TINY_M, dtype=np.float64))
-        y -= np.add.reduce(y, axis=0) / y.shape[0]
-        for i, g in zip(use, ((sel.tc @ y) / sel.ss).tolist(), strict=True):
-            out[i] = g
+        f = np.asarray(freqs_hz, dtype=np.float64).reshape(-1)
+        tol = np.asarray(tolerances_hz, dtype=np.float64).reshape(-1)
+        which = np.zeros(f.size, dtype=np.intp)
+        return growth_rates([self], which, f, tol).tolist()
+
+
+#: Centred times (s) and their sum of squares, by the end stamps of a selection relative
+#: to its newest (ns): the same for every probe sampled together, and for every window of
+#: a steady stream (bounded: cleared when full).
+_TIMES: dict[tuple[int, ...], tuple[FloatArray, float]] = {}
+_TIMES_MAX = 256
+
+#: A bin grid: first bin (Hz), resolution (Hz), number of bins.
+_Grid = tuple[float, float, int]
+
+
+def growth_rates(
+    histories: Sequence[GrowthHistory],
+    which: IntArray,
+    freqs_hz: FloatArray,
+    tolerances_hz: FloatArray,
+) -> FloatArray:
+    """:meth:`GrowthHistory.rates` of ``histories[which[j]]`` at ``freqs_hz[j]`` within
+    ``tolerances_hz[j]`` for each j (same values), as one array; ``which`` is
+    non-decreasing (each history's frequencies together). Histories with the same bin
+    grid whose comparable spectra end at the same relative times (the usual case: probes
+    sampled together) are regressed together."""
+    out = np.full(freqs_hz.size, math.nan)
+    if not freqs_hz.size:
         return out
+    bounds = which.searchsorted(np.arange(len(histories) + 1)).tolist()
+    # Histories with frequencies and enough spectra, by bin grid and selection times.
+    groups: dict[tuple[_Grid, tuple[int, ...]], list[tuple[int, int, GrowthHistory, _Selection]]]
+    groups = {}
+    for i, h in enumerate(histories):
+        a, b = bounds[i], bounds[i + 1]
+        if a == b:
+            continue
+        sel = h._comparable()
+        if sel is None or sel.ss <= 0.0:
+            continue
+        last = h._specs[h._pos - 1]
+        assert last is not None
+        grid = (float(last.freq_hz[0]), last.resolution_hz, last.freq_hz.size)
+        groups.setdefault((grid, sel.key), []).append((a, b, h, sel))
+    for (grid, _), members in groups.items():
+        f0, df, nb = grid
+        # The frequencies of the members (one slice when they follow each other).
+        runs = [(a, b) for a, b, _, _ in members]
+        if all(runs[k][1] == runs[k + 1][0] for k in range(len(runs) - 1)):
+            idx: slice | IntArray = slice(runs[0][0], runs[-1][1])
+        else:
+            idx = np.concatenate([np.arange(a, b) for a, b in runs])
+        f, tol = freqs_hz[idx], tolerances_hz[idx]
+        lo = np.floor((f - tol - f0) / df)
+        np.maximum(lo, 0.0, out=lo)
+        hi = np.ceil((f + tol - f0) / df)
+        np.minimum(hi, nb - 1.0, out=hi)
+        ok = hi >= lo  # False for NaN too
+        all_ok = bool(ok.all())
+        if not all_ok:  # left NaN; read bin 0 meanwhile
+            lo[~ok] = 0.0
+            hi[~ok] = 0.0
+        lo_i, hi_i = lo.astype(np.intp), hi.astype(np.intp)
+        # Bins lo..hi of each frequency (its last bin repeated up to the widest range).
+        width = int(_MAX(hi_i - lo_i)) + 1
+        cols = np.minimum(lo_i[:, None] + np.arange(width), hi_i[:, None])[:, :, None]
+        # (frequencies, spectra): the largest line amplitude of the bins in each spectrum,
+        # read history by history.
+        parts = []
+        k = 0
+        for a, b, h, sel in members:
+            rows = h._rows
+            assert rows is not None
+            parts.append(_MAX(rows[sel.slots[None, None, :], cols[k : k + b - a]], axis=1))
+            k += b - a
+        peak = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        sel = members[0][3]
+        # log_slope of each row: ln(max(amplitude, TINY_M)) regressed on the times; sums
+        # along the rows, so a row's value does not depend on the others.
+        y = np.log(np.maximum(peak, TINY_M, dtype=np.float64))
+        y -= (np.add.reduce(y, axis=1) / y.shape[1])[:, None]
+        y *= sel.tc
+        g = np.add.reduce(y, axis=1) / sel.ss
+        if not all_ok:
+            g[~ok] = math.nan
+        out[idx] = g
+    return out
+
+
+#: ``x.max(axis)`` without its Python-level wrapper (same values).
+_MAX = np.maximum.reduce
 
 
 class _Selection(NamedTuple):
-    """Comparable spectra: their slots, centred times (s) and the times' sum of squares."""
+    """Comparable spectra: their slots, centred times (s), the times' sum of squares, and
+    their end stamps relative to the newest (ns: equal keys, equal times)."""
 
     slots: IntArray
     tc: FloatArray
     ss: float
+    key: tuple[int, ...]

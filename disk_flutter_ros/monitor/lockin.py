@@ -66,6 +66,13 @@ class LockInDetector:
     def __init__(self, config: MonitorConfig, zones: Sequence[Zone]) -> None:
         self._cfg = config
         self._zones = tuple(z for z in zones if z.kind == "flutter")
+        # Each zone with the band of frequencies its eigenvalue takes across it (Hz) and
+        # the matching tolerance at its frequency (Hz): fixed, so found once.
+        self._bands: list[tuple[Zone, float, float, float]] = []
+        for z in self._zones:
+            fs = [f for f in (z.start_frequency_hz, z.frequency_hz, z.end_frequency_hz) if f == f]
+            lo, hi = (min(fs), max(fs)) if fs else (math.nan, math.nan)  # NaN: no band
+            self._bands.append((z, lo, hi, config.match_tolerance(z.frequency_hz)))
         cap = math.ceil(config.lockin_window_s * config.spectrum_rate_hz) + 8
         self._dominant = TimeSeries(max(cap, 16))
         self._window_ns = round(config.lockin_window_s * 1e9)
@@ -83,21 +90,19 @@ class LockInDetector:
             self._dominant.clear()
         self._dominant.append(stamp_ns, freq_hz)
 
-    def _zone_for(self, freq_hz: float, speeds_rpm: np.ndarray) -> tuple[Zone | None, float]:
-        """The zone whose frequency band matches ``freq_hz``, nearest to the window's speeds.
+    def _zone_for(self, freq_hz: float, s_lo: float, s_hi: float) -> tuple[Zone | None, float]:
+        """The zone whose frequency band matches ``freq_hz``, nearest to the window's speeds
+        (from ``s_lo`` to ``s_hi`` rpm).
 
         Returns the zone (None if no band matches) and how close (rpm) the speed of the
-        window came to it (0 inside it); (None, inf) without speeds.
+        window came to it (0 inside it).
         """
-        if not speeds_rpm.size:
-            return None, math.inf
-        s_lo, s_hi = float(speeds_rpm.min()), float(speeds_rpm.max())
         best: tuple[float, Zone] | None = None
-        for z in self._zones:
+        for z, lo, hi, tol in self._bands:
+            if lo != lo:
+                raise ValueError(f"zone {z.start_rpm:g}-{z.end_rpm:g} rpm has no frequency")
             # Distance to the band of frequencies the zone's eigenvalue takes across it.
-            fs = [f for f in (z.start_frequency_hz, z.frequency_hz, z.end_frequency_hz) if f == f]
-            lo, hi = min(fs), max(fs)
-            if max(lo - freq_hz, freq_hz - hi, 0.0) > self._cfg.match_tolerance(z.frequency_hz):
+            if max(lo - freq_hz, freq_hz - hi, 0.0) > tol:
                 continue
             # Gap between the window's speed range [lo, hi] and the zone.
             away = max(z.start_rpm - s_hi, s_lo - z.end_rpm, 0.0)
@@ -127,18 +132,21 @@ class LockInDetector:
             f_lock = self._locked[0]
             hold = abs(f_now - f_lock) <= self._cfg.match_tolerance(f_lock)
         t0 = t_end - self._window_ns
-        in_win = speed_stamps_ns >= t0
-        speeds = speed_rpm[in_win]
-        change = float(speeds.max() - speeds.min()) if speeds.size else math.nan
+        speeds = speed_rpm[speed_stamps_ns >= t0]
+        s_lo = s_hi = change = math.nan
+        if speeds.size:
+            s_lo, s_hi = float(_MIN(speeds)), float(_MAX(speeds))
+            change = s_hi - s_lo
         t, f = self._dominant.since(t0)
         entry = False
         zone: Zone | None = None
         f_med = math.nan
         enough = t.size >= self._min_points and (t[-1] - t[0]) >= 0.5 * self._window_ns
-        if enough and bool(np.all(np.isfinite(f))):
-            spread = float(f.max() - f.min())
-            f_med = float(np.median(f))
-            zone, away = self._zone_for(f_med, speeds)
+        fl = f.tolist() if enough else []
+        if enough and all(math.isfinite(v) for v in fl):
+            spread = max(fl) - min(fl)
+            f_med = _median(fl)
+            zone, away = self._zone_for(f_med, s_lo, s_hi) if speeds.size else (None, math.inf)
             # Locked in: the speed changed but the vibration stayed on the zone's frequency,
             # or the speed has not got out of the zone for the whole window (the drive
             # cannot pull the saw through).
@@ -167,3 +175,14 @@ class LockInDetector:
         if self._locked is None:
             return LockIn(entry, hold, math.nan, None, change)
         return LockIn(entry, hold, self._locked[0], self._locked[1], change)
+
+
+#: ``x.max()`` / ``x.min()`` without their Python-level wrappers (same values).
+_MAX, _MIN = np.maximum.reduce, np.minimum.reduce
+
+
+def _median(values: list[float]) -> float:
+    """``np.median`` of finite values (the middle one, or the mean of the middle two)."""
+    v = sorted(values)
+    h = len(v) // 2
+    return v[h] if len(v) % 2 else (v[h - 1] + v[h]) / 2.0

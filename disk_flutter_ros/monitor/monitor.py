@@ -26,21 +26,21 @@ from ..solver.flutter_map import FlutterMap, PredictedLine
 from ..solver.zones import Zone
 from ..vocabulary import STATE_LEVEL, State
 from .alarm import AlarmStateMachine
-from .assessment import RUNOUT, UNEXPLAINED, Assessment, Peak, Recommendation
+from .assessment import RUNOUT, Assessment, Peak, Recommendation
 from .buffers import NS_PER_S, ProbeStream, TimeSeries
 from .conditions import Observed, alarm_conditions, heading_into
 from .config import MonitorConfig
 from .faults import FaultLog
-from .growth import GrowthHistory
+from .growth import GrowthHistory, growth_rates
 from .lockin import NOT_LOCKED, LockIn, LockInDetector
-from .matching import match_peak, merge_peaks
+from .matching import LineTable, line_table, match_peaks, merge_order
 from .messages import Situation, compose
 from .recommend import recommend, stable_windows, zone_label
 from .spectrum import (
     Spectrum,
     SpectrumRequest,
     WelchEstimator,
-    find_peaks_many,
+    peak_table,
     segment_length,
     welch_spectra,
 )
@@ -58,6 +58,13 @@ FLAT_MIN_SAMPLES = 16
 #: a line moves at most n/60 Hz per rpm (0.07 Hz for n = 8 over 0.5 rpm), far inside the
 #: matching tolerance.
 LINE_SPEED_STEP_RPM = 0.5
+#: Sets of speed-sample times kept for the acceleration regression (steady sampling needs
+#: one or two; a jittery clock has new ones: the table is cleared when full).
+ACCEL_TIMES_KEPT = 16
+
+_NO_LINES = LineTable((), np.empty(0), np.empty(0))
+#: ``x.max()`` / ``x.min()`` without their Python-level wrappers (same values).
+_MAX, _MIN = np.maximum.reduce, np.minimum.reduce
 
 _FRAME_KINDS = frozenset(
     {"stamp", "samples", "empty", "nan", "saturated", "rate", "order", "ahead"}
@@ -76,10 +83,19 @@ class _Probe:
     seen_generation: int = 0
     radius_m: float = math.nan
     angle_rad: float = math.nan
+    #: The last sample rate found valid (frames repeat their rate: checked once).
+    good_rate: float = math.nan
+    #: The fault source name ("probe <id>") and its fault keys used at every frame.
+    source: str = ""
+    position_key: tuple[str, str] = ("", "")
+    flat_key: tuple[str, str] = ("", "")
+    clock_key: tuple[str, str] = ("", "")
 
-    @property
-    def source(self) -> str:
-        return f"probe {self.pid}"
+    def __post_init__(self) -> None:
+        self.source = f"probe {self.pid}"
+        self.position_key = (self.source, "position")
+        self.flat_key = (self.source, "flat")
+        self.clock_key = (self.source, "clock")
 
 
 @dataclass
@@ -122,11 +138,15 @@ class Monitor:
         self._probes: dict[str, _Probe] = {}
         self._analysis = _Analysis()
         self._period_ns = round(NS_PER_S / cfg.spectrum_rate_hz)
+        self._probe_ahead_ns = cfg.probe_timeout_s * NS_PER_S  # see _ahead_of_clock
         self._last_spectrum_now: int | None = None
         self._last_now = 0
         self._accel_cache: tuple[int, float] = (-1, math.nan)
+        self._accel_window_ns = round(cfg.speed_trend_window_s * NS_PER_S)
+        self._accel_times: dict[bytes, tuple[FloatArray, np.float64]] = {}
         self._rec_cache: tuple[float, Recommendation] | None = None
-        self._lines_cache: tuple[float, tuple[PredictedLine, ...]] = (math.nan, ())
+        self._lines_cache: tuple[float, LineTable] = (math.nan, _NO_LINES)
+        self._line_table = _NO_LINES  # the lines _lines returned last, as arrays
 
     # -- read-only views -----------------------------------------------------------------
     @property
@@ -262,35 +282,40 @@ class Monitor:
         radius_m: object,
         angle_rad: object,
     ) -> None:
-        probe = self._probe(probe_id)
+        probe = self._probes.get(probe_id) if type(probe_id) is str else None
         if probe is None:
-            return
+            probe = self._probe(probe_id)
+            if probe is None:
+                return
         src, cfg, stream = probe.source, self._cfg, probe.stream
         issues: dict[str, str] = {}
         t = as_stamp(stamp_ns)
         if t is None:
             issues["stamp"] = f"invalid stamp {stamp_ns!r:.40}"
-        else:
+        elif t - self._last_now > self._probe_ahead_ns:  # cheap pre-test
             ahead = self._ahead_of_clock(t, cfg.probe_timeout_s)
             if ahead is not None:
                 issues["ahead"] = ahead
-        bad_rate = rate_problem(sample_rate_hz, cfg)
-        if bad_rate is not None:
-            issues["rate"] = bad_rate
+        if not (type(sample_rate_hz) is float and sample_rate_hz == probe.good_rate):
+            bad_rate = rate_problem(sample_rate_hz, cfg)
+            if bad_rate is not None:
+                issues["rate"] = bad_rate
+            elif type(sample_rate_hz) is float:
+                probe.good_rate = sample_rate_hz
         x, content = sample_problems(samples_m, cfg)
-        issues.update(content)
+        if content:
+            issues.update(content)
         order_bad = False
-        if t is not None and stream.last_stamp_ns is not None and t <= stream.last_stamp_ns:
-            what = "duplicate" if t == stream.last_stamp_ns else "out-of-order"
-            issues["order"] = (
-                f"{what} frame stamp ({(t - stream.last_stamp_ns) / NS_PER_S:+.4f} s "
-                "from the newest)"
-            )
+        last = stream.last_stamp_ns
+        if t is not None and last is not None and t <= last:
+            what = "duplicate" if t == last else "out-of-order"
+            issues["order"] = f"{what} frame stamp ({(t - last) / NS_PER_S:+.4f} s from the newest)"
             order_bad = True
+        faults = self._faults
         if issues:
             for kind, text in issues.items():
-                self._faults.set((src, kind), f"{src}: {text}")
-            self._faults.clear_source(src, _FRAME_KINDS - set(issues))
+                faults.set((src, kind), f"{src}: {text}")
+            faults.clear_source(src, _FRAME_KINDS - set(issues))
             # A refused stamp (out of order, from the future) loses no time span of data;
             # any other fault does: the buffer restarts after this frame's stamp.
             if set(issues) - {"order", "ahead"}:
@@ -299,16 +324,17 @@ class Monitor:
                     stream.note_stamp(t)
             return
         assert x is not None and t is not None
-        self._faults.clear_source(src, _FRAME_KINDS)
+        faults.clear_source(src, _FRAME_KINDS)
         fs = float(sample_rate_hz)  # type: ignore[arg-type]
         for event in stream.push(t, fs, x):
-            self._faults.pulse((src, event.kind), f"{src}: {event.detail}")
-        r, a = as_float(radius_m), as_float(angle_rad)
+            faults.pulse((src, event.kind), f"{src}: {event.detail}")
+        r = radius_m if type(radius_m) is float else as_float(radius_m)
         if r is not None and (math.isnan(r) or (math.isfinite(r) and r >= 0)):
             probe.radius_m = r
-            self._faults.clear((src, "position"))
+            faults.clear(probe.position_key)
         else:
-            self._faults.set((src, "position"), f"{src}: impossible radius {radius_m!r:.40} m")
+            faults.set(probe.position_key, f"{src}: impossible radius {radius_m!r:.40} m")
+        a = angle_rad if type(angle_rad) is float else as_float(angle_rad)
         if a is not None and (math.isnan(a) or math.isfinite(a)):
             probe.angle_rad = a
 
@@ -324,14 +350,24 @@ class Monitor:
             return math.nan
         if self._accel_cache[0] == last[0]:
             return self._accel_cache[1]
-        w_ns = round(self._cfg.speed_trend_window_s * NS_PER_S)
+        w_ns = self._accel_window_ns
         t, v = self._speed.since(last[0] - w_ns)
         accel = math.nan
-        if t.size >= 3 and (t[-1] - t[0]) >= 0.25 * w_ns:
-            ts = (t - t[-1]) / NS_PER_S
-            # x - x.mean(), with the same sum and division but without np.mean's overhead
-            tc = ts - np.add.reduce(ts) / ts.size
-            accel = float(np.dot(tc, v - np.add.reduce(v) / v.size) / np.dot(tc, tc))
+        if t.size >= 3 and int(t[-1]) - int(t[0]) >= 0.25 * w_ns:
+            # The centred times and their sum of squares depend only on the stamps relative
+            # to the newest: the same at every update of a steadily sampled speed.
+            rel = t - t[-1]
+            key = rel.tobytes()
+            times = self._accel_times.get(key)
+            if times is None:
+                ts = rel / NS_PER_S
+                # x - x.mean(), with the same sum and division but without np.mean's overhead
+                tc = ts - np.add.reduce(ts) / ts.size
+                if len(self._accel_times) >= ACCEL_TIMES_KEPT:
+                    self._accel_times.clear()
+                times = self._accel_times[key] = (tc, np.dot(tc, tc))
+            tc, ss = times
+            accel = float(np.dot(tc, v - np.add.reduce(v) / v.size) / ss)
         self._accel_cache = (last[0], accel)
         return accel
 
@@ -354,12 +390,12 @@ class Monitor:
             fs = stream.sample_rate_hz
             ring = stream.ring
             n_flat = min(ring.count, round(cfg.flat_window_s * fs))
-            key = (probe.source, "flat")
+            key = probe.flat_key
             if n_flat >= FLAT_MIN_SAMPLES:
                 recent = ring.latest(n_flat)
                 # std >= (max - min) / sqrt(2 n): a wide enough range is not flat, and
                 # costs two reductions instead of the standard deviation.
-                spread = float(recent.max()) - float(recent.min())
+                spread = float(_MAX(recent)) - float(_MIN(recent))
                 if spread >= cfg.flat_std_floor_m * math.sqrt(2.0 * n_flat) * (1.0 + 1e-9):
                     sd = math.inf
                 else:
@@ -404,7 +440,6 @@ class Monitor:
         _, speed = self._latest_speed()
         lines = self._lines(speed)
         timeout_ns = cfg.probe_timeout_s * NS_PER_S
-        found: list[Peak] = []
         spectra: dict[str, Spectrum] = {}
         current: list[tuple[_Probe, Spectrum]] = []
         for probe in self._probes.values():
@@ -413,29 +448,34 @@ class Monitor:
                 continue
             spectra[probe.pid] = spec
             current.append((probe, spec))
-        raws = find_peaks_many(
+        table = peak_table(
             [spec for _, spec in current], cfg.peak_snr, cfg.min_peak_amplitude_m, cfg.max_peaks
         )
-        for (probe, spec), raw in zip(current, raws, strict=True):
-            df = spec.resolution_hz
-            tols = [max(1.5 * df, min(cfg.match_tolerance(p.freq_hz), 3.0 * df)) for p in raw]
-            rates = probe.growth.rates([p.freq_hz for p in raw], tols)
-            for raw_peak, g in zip(raw, rates, strict=True):
-                found.append(
-                    Peak(
-                        raw_peak.freq_hz,
-                        raw_peak.amplitude_m,
-                        "",
-                        UNEXPLAINED,
-                        math.nan,
-                        g,
-                        probe.pid,
-                    )
-                )
-        # Merging looks only at frequencies and amplitudes: label just the peaks it keeps.
-        peaks = tuple(
-            match_peak(p.freq_hz, p.amplitude_m, lines, speed, cfg, p.growth_rate_1_s, p.probe_id)
-            for p in merge_peaks(found, cfg, cfg.max_peaks)
+        # Every probe's peaks (in probe order, strongest first). Merging looks only at
+        # frequencies and amplitudes: growth rates and labels are found for the peaks it
+        # keeps only.
+        freqs = table.freq_hz.tolist()
+        kept = merge_order(freqs, table.amplitude_m.tolist(), cfg, cfg.max_peaks)
+        # Growth rates over the bins within max(1.5 bins, min(match tolerance, 3 bins)) of
+        # each peak, in probe order (as growth_rates takes them).
+        by_probe = np.array(sorted(kept), dtype=np.intp)
+        which = table.spectrum[by_probe]
+        f = table.freq_hz[by_probe]
+        res = [spec.resolution_hz for _, spec in current]
+        df: float | FloatArray = res[0] if len(set(res)) == 1 else np.array([*res, 0.0])[which]
+        match_tol = np.maximum(cfg.match_tolerance_hz, cfg.match_tolerance_rel * np.abs(f))
+        tols = np.maximum(1.5 * df, np.minimum(match_tol, 3.0 * df))
+        rates = growth_rates([probe.growth for probe, _ in current], which, f, tols)
+        growth = dict(zip(by_probe.tolist(), rates.tolist(), strict=True))
+        owner = table.spectrum.tolist()
+        peaks = match_peaks(
+            [freqs[i] for i in kept],
+            [float(table.amplitude_m[i]) for i in kept],
+            [growth[i] for i in kept],
+            [current[owner[i]][0].pid for i in kept],
+            self._line_table,
+            speed,
+            cfg,
         )
         vibration = next((p for p in peaks if p.kind != RUNOUT), None)
         dominant = vibration if vibration is not None else (peaks[0] if peaks else None)
@@ -470,14 +510,17 @@ class Monitor:
         self._analysis = _Analysis(peaks, vibration, dominant, component, lockin, shown, lines)
 
     def _lines(self, speed: float) -> tuple[PredictedLine, ...]:
-        """The map's predicted lines at ``speed`` (rpm), re-read only when it moved."""
+        """The map's predicted lines at ``speed`` (rpm), re-read only when it moved; their
+        :class:`LineTable` is left in ``_line_table``."""
         if not math.isfinite(speed):
+            self._line_table = _NO_LINES
             return ()
-        at, lines = self._lines_cache
+        at, table = self._lines_cache
         if not abs(speed - at) <= LINE_SPEED_STEP_RPM:
-            lines = tuple(self._map.predicted_lines(speed))
-            self._lines_cache = (speed, lines)
-        return lines
+            table = line_table(self._map.predicted_lines(speed), self._cfg)
+            self._lines_cache = (speed, table)
+        self._line_table = table
+        return table.lines
 
     def _zone_for_component(self, speed: float) -> Zone | None:
         if not math.isfinite(speed):
@@ -517,7 +560,7 @@ class Monitor:
             age = (now - end) / NS_PER_S
             if age > cfg.probe_timeout_s:
                 out.append(f"{probe.source}: no data for {age:.1f} s")
-            self._clock_check(probe.source, end, now, ahead_ns)
+            self._clock_check(probe.source, end, now, ahead_ns, probe.clock_key)
             if probe.spectrum is not None:
                 ready += 1
             else:
@@ -531,8 +574,10 @@ class Monitor:
             )
         return out
 
-    def _clock_check(self, source: str, stamp: int, now: int, tol_ns: float) -> None:
-        key = (source, "clock")
+    def _clock_check(
+        self, source: str, stamp: int, now: int, tol_ns: float, key: tuple[str, str] | None = None
+    ) -> None:
+        key = (source, "clock") if key is None else key
         if stamp - now > tol_ns:
             self._faults.set(
                 key,

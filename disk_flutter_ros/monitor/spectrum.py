@@ -129,9 +129,10 @@ def _welch_grid(
     return nperseg, step, nseg, used, lo, hi
 
 
-#: Segments transformed per FFT call: pocketfft pairs rows (SIMD), and more rows per call
-#: only add cache misses.
-FFT_BATCH = 2
+#: Segments transformed per FFT call: pocketfft transforms four rows at once (SIMD across
+#: rows); more rows per call only add cache misses (a row and its transform: 320 kB at
+#: 20 kHz and 1 s segments).
+FFT_BATCH = 4
 
 
 class _Scratch:
@@ -157,15 +158,18 @@ def _segment_powers(
     nperseg = segs[0].size
     w, _, _ = _hann(nperseg)
     buf, spec = (scratch if scratch is not None else _Scratch()).arrays(nperseg)
+    add, subtract, rfft = np.add.reduce, np.subtract, np.fft.rfft
     out: list[FloatArray] = []
     for i in range(0, len(segs), FFT_BATCH):
         chunk = segs[i : i + FFT_BATCH]
         k = len(chunk)
         data = buf[:k]
         for row, seg in zip(data, chunk, strict=True):
-            np.subtract(seg, seg.mean(), out=row)
+            # seg - seg.mean(): np.mean is this sum divided by the count, without its
+            # Python-level overhead.
+            subtract(seg, add(seg) / nperseg, out=row)
         data *= w
-        X = np.fft.rfft(data, axis=1, out=spec[:k])[:, :nbins]  # = scipy.fft.rfft, bit for bit
+        X = rfft(data, axis=1, out=spec[:k])[:, :nbins]  # = scipy.fft.rfft, bit for bit
         power = X.real**2
         power += X.imag**2
         out.extend(power)
@@ -200,10 +204,12 @@ def _row_medians(a: FloatArray, finite: npt.NDArray[np.bool_]) -> list[float]:
     if n == 0:
         return [float(np.median(r)) for r in a]  # NaN, with numpy's warning
     h = n // 2
+    part = a.copy()  # np.partition, without its Python-level wrapper
     if n % 2:
-        out = np.partition(a, h, axis=1)[:, h].tolist()
+        part.partition(h, axis=1)
+        out = part[:, h].tolist()
     else:
-        part = np.partition(a, (h - 1, h), axis=1)
+        part.partition((h - 1, h), axis=1)
         out = ((part[:, h - 1] + part[:, h]) / 2.0).tolist()
     for i in np.flatnonzero(~finite).tolist():
         out[i] = float(np.median(a[i]))  # NaN as numpy gives it, if there is one
@@ -229,14 +235,20 @@ def _spectra_from_power(
     Pb = P[:, max(lo - LOBE_BINS, 0) :]
     csum = np.empty((P.shape[0], Pb.shape[1] + 1))
     csum[:, 0] = 0.0
-    np.cumsum(Pb, axis=1, out=csum[:, 1:])
+    Pb.cumsum(axis=1, out=csum[:, 1:])
     if slices is not None:
         r0, r1, l0, l1 = slices
         lobe = csum[:, r0:r1] - csum[:, l0:l1]
     else:
         lobe = csum[:, right] - csum[:, left]
-    amp = 2.0 * np.sqrt(P[:, lo : hi + 1]) / w_sum
-    line = 2.0 * np.sqrt(lobe / (nperseg * w_energy))
+    # 2 sqrt(P) / w_sum and 2 sqrt(lobe / (nperseg w_energy)), in place (same values).
+    amp = np.sqrt(P[:, lo : hi + 1])
+    amp *= 2.0
+    amp /= w_sum
+    line = lobe  # a new array
+    line /= nperseg * w_energy
+    np.sqrt(line, out=line)
+    line *= 2.0
     amp.flags.writeable = False
     line.flags.writeable = False
     # A NaN power anywhere in the band makes its total (the last cumulative sum) NaN.
@@ -453,10 +465,6 @@ def welch_spectra(
     return out
 
 
-#: Offsets of the three bins of the peak interpolation.
-_AROUND = np.array([[-1], [0], [1]])
-
-
 def find_peaks(
     spec: Spectrum, peak_snr: float, min_peak_amplitude_m: float, max_peaks: int
 ) -> list[RawPeak]:
@@ -478,82 +486,130 @@ def find_peaks_many(
     spectra: Sequence[Spectrum], peak_snr: float, min_peak_amplitude_m: float, max_peaks: int
 ) -> list[list[RawPeak]]:
     """:func:`find_peaks` of each spectrum (same results); spectra with the same number
-    of bins are searched as one array."""
+    of bins are searched as one array (:func:`peak_table`)."""
     out: list[list[RawPeak]] = [[] for _ in spectra]
-    by_size: dict[int, list[int]] = {}
-    for i, spec in enumerate(spectra):
-        if spec.amplitude_m.size >= 3:
-            by_size.setdefault(spec.amplitude_m.size, []).append(i)
-    for n, members in by_size.items():
-        group = [spectra[i] for i in members]
-        for i, peaks in zip(
-            members,
-            _find_peaks_rows(group, n, peak_snr, min_peak_amplitude_m, max_peaks),
-            strict=True,
-        ):
-            out[i] = peaks
+    t = peak_table(spectra, peak_snr, min_peak_amplitude_m, max_peaks)
+    for i, k, f, a in zip(
+        t.spectrum.tolist(),
+        t.bin_index.tolist(),
+        t.freq_hz.tolist(),
+        t.amplitude_m.tolist(),
+        strict=True,
+    ):
+        out[i].append(RawPeak(f, a, k))
     return out
 
 
-def _find_peaks_rows(
-    group: Sequence[Spectrum],
+class PeakTable(NamedTuple):
+    """The peaks of several spectra as arrays, one element per peak, ordered by spectrum
+    and strongest first within each (what :func:`find_peaks` gives, for every spectrum).
+
+    ``spectrum`` is the index of the peak's spectrum in the sequence searched,
+    ``bin_index`` its bin, ``freq_hz`` the interpolated frequency (Hz), ``amplitude_m``
+    the line amplitude (m).
+    """
+
+    spectrum: IntArray
+    bin_index: IntArray
+    freq_hz: FloatArray
+    amplitude_m: FloatArray
+
+
+def _empty_table() -> PeakTable:
+    none = np.empty(0, dtype=np.intp)
+    return PeakTable(none, none, np.empty(0), np.empty(0))
+
+
+def peak_table(
+    spectra: Sequence[Spectrum], peak_snr: float, min_peak_amplitude_m: float, max_peaks: int
+) -> PeakTable:
+    """The peaks of each spectrum (:func:`find_peaks`), as one :class:`PeakTable`;
+    spectra with the same number of bins are searched as one array."""
+    by_size: dict[int, list[int]] = {}
+    for i, spec in enumerate(spectra):
+        n = spec.amplitude_m.size
+        if n >= 3:
+            by_size.setdefault(n, []).append(i)
+    parts = [
+        _peak_rows(spectra, members, n, peak_snr, min_peak_amplitude_m, max_peaks)
+        for n, members in by_size.items()
+    ]
+    if not parts:
+        return _empty_table()
+    if len(parts) == 1:
+        return parts[0]
+    cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
+    order = np.argsort(cols[0], kind="stable")
+    return PeakTable(*(c[order] for c in cols))
+
+
+#: Offsets of the three bins of the peak interpolation.
+_AROUND = np.array([[-1], [0], [1]])
+
+
+def _peak_rows(
+    spectra: Sequence[Spectrum],
+    members: Sequence[int],
     n: int,
     peak_snr: float,
     min_peak_amplitude_m: float,
     max_peaks: int,
-) -> list[list[RawPeak]]:
-    """:func:`find_peaks` of spectra with ``n`` bins each (n >= 3)."""
-    m = len(group)
-    a = np.stack([s.amplitude_m for s in group])
-    line = np.stack([s.line_amplitude_m for s in group])
-    thresholds = [peak_snr * s.noise_floor_m for s in group]
-    # The few bins strong enough first, then the local-maximum test on those only.
-    strong = a >= np.array(thresholds)[:, None]
-    strong &= line >= min_peak_amplitude_m
+) -> PeakTable:
+    """The peaks of ``spectra[i]`` for ``i`` in ``members`` (each with ``n >= 3`` bins)."""
+    group = [spectra[i] for i in members]
+    m, w = len(group), n + 2 * LOBE_BINS
+    # The spectra one after another, each between two bins of -inf on either side, as
+    # one flat array: a neighbour test is then one comparison of two shifted slices, and
+    # bins beyond the ends never pass a test nor fail one.
+    amp = np.full((m, w), -np.inf)
+    line = np.full((m, w), -np.inf)
+    for i, spec in enumerate(group):
+        amp[i, LOBE_BINS:-LOBE_BINS] = spec.amplitude_m
+        line[i, LOBE_BINS:-LOBE_BINS] = spec.line_amplitude_m
+    thresholds = [peak_snr * spec.noise_floor_m for spec in group]
+    ok = (amp >= np.array(thresholds)[:, None]).reshape(-1)
+    a, la = amp.reshape(-1), line.reshape(-1)
+    ok &= la >= min_peak_amplitude_m
     if not all(t > 0 for t in thresholds):
-        strong &= a > 0
-    rows, cols = np.nonzero(strong)
-    out: list[list[RawPeak]] = [[] for _ in group]
-    if rows.size == 0:
-        return out
-    # Largest of the five bins around it (ties allowed) and above its left neighbour;
-    # bins beyond the ends count as -inf. Column c of ``a`` is column c + 2 of ``pad``.
-    pad = np.full((m, n + 2 * LOBE_BINS), -np.inf)
-    pad[:, LOBE_BINS : LOBE_BINS + n] = a
-    v = a[rows, cols]
-    is_max = v > pad[rows, cols + 1]
-    is_max &= v >= pad[rows, cols]
-    is_max &= v >= pad[rows, cols + 3]
-    is_max &= v >= pad[rows, cols + 4]
-    rows, cols = rows[is_max], cols[is_max]
-    if rows.size == 0:
-        return out
-    # Strongest first (by line amplitude) in each spectrum, as many as allowed.
-    bounds = np.searchsorted(rows, np.arange(m + 1)).tolist()
-    chosen: list[tuple[int, IntArray]] = []
-    for r in range(m):
-        cand = cols[bounds[r] : bounds[r + 1]]
-        if cand.size:
-            chosen.append((r, cand[np.argsort(line[r, cand])[::-1]][:max_peaks]))
-    R = np.repeat([r for r, _ in chosen], [k.size for _, k in chosen])
-    K = np.concatenate([k for _, k in chosen])
+        ok &= a > 0
+    # Largest of the five bins around it (ties allowed) and above its left neighbour.
+    v, core = a[2:-2], ok[2:-2]
+    core &= v > a[1:-3]
+    core &= v >= a[:-4]
+    core &= v >= a[3:-1]
+    core &= v >= a[4:]
+    flat = np.flatnonzero(ok)
+    if flat.size == 0:
+        return _empty_table()
+    amps = la[flat]
+    # Strongest first (by line amplitude) in each spectrum (ties: the higher bin first),
+    # as many as allowed: sorted by amplitude (the reversed array, so equal ones keep the
+    # higher bin first), then by spectrum, both stable.
+    order = flat.size - 1 - (-amps[::-1]).argsort(kind="stable")
+    order = order[(flat[order] // w).argsort(kind="stable")]
+    flat, amps = flat[order], amps[order]
+    rows = flat // w
+    if rows.size > max_peaks:
+        keep = np.arange(rows.size) - rows.searchsorted(rows) < max_peaks
+        flat, amps, rows = flat[keep], amps[keep], rows[keep]
+    cols = flat - rows * w - LOBE_BINS
     # Gaussian interpolation on the log amplitudes of the three bins around each peak
     # (an edge bin has no interpolation: its out-of-range neighbours are never used).
-    idx = np.minimum(K + _AROUND, n - 1)
-    la_m, la_0, la_p = np.log(np.maximum(a[R, idx], TINY_M)).tolist()
-    amps = line[R, K].tolist()
-    j = 0
-    for r, k_arr in chosen:
-        spec = group[r]
-        freq, res = spec.freq_hz, spec.resolution_hz
-        peaks = out[r]
-        for k in k_arr.tolist():
-            delta = 0.0
-            if 0 < k < n - 1:
-                lm, l0, lp = la_m[j], la_0[j], la_p[j]
-                denom = lm - 2.0 * l0 + lp
-                if denom < 0:
-                    delta = min(max(0.5 * (lm - lp) / denom, -0.5), 0.5)
-            peaks.append(RawPeak(float(freq[k]) + delta * res, amps[j], k))
-            j += 1
-    return out
+    lm, l0, lp = np.log(np.maximum(a[flat + _AROUND], TINY_M))
+    denom = lm - 2.0 * l0 + lp
+    interp = (cols > 0) & (cols < n - 1) & (denom < 0)
+    delta = np.zeros(rows.size)
+    if interp.any():
+        d = 0.5 * (lm[interp] - lp[interp]) / denom[interp]
+        delta[interp] = np.minimum(np.maximum(d, -0.5), 0.5)
+    freq = group[0].freq_hz
+    if all(s.freq_hz is freq for s in group):
+        f = freq[cols]
+    else:
+        f = np.stack([s.freq_hz for s in group])[rows, cols]
+    res = group[0].resolution_hz
+    if all(s.resolution_hz == res for s in group):
+        f += delta * res
+    else:
+        f += delta * np.array([s.resolution_hz for s in group])[rows]
+    return PeakTable(np.asarray(members, dtype=np.intp)[rows], cols, f, amps)

@@ -98,13 +98,18 @@ def _rate_problem(sample_rate_hz: object, config: MonitorConfig) -> str | None:
 def sample_problems(
     samples_m: object, config: MonitorConfig
 ) -> tuple[FloatArray | None, dict[str, str]]:
-    """The samples as a float64 array and the problems found, keyed by fault kind.
+    """The samples as a float array and the problems found, keyed by fault kind.
 
-    Kinds: ``"samples"`` (not numbers / not 1-D), ``"empty"``, ``"nan"`` (NaN or inf),
-    ``"saturated"`` (``|x| >= saturation_m``).
+    A float32 array (as a ProbeFrame carries them) is kept as it is: every float32 value
+    is exactly a float64, so the checks and the buffer read the same values; anything
+    else becomes float64. Kinds: ``"samples"`` (not numbers / not 1-D), ``"empty"``,
+    ``"nan"`` (NaN or inf), ``"saturated"`` (``|x| >= saturation_m``).
     """
     try:
-        x = np.asarray(samples_m, dtype=np.float64)
+        if isinstance(samples_m, np.ndarray) and samples_m.dtype in _KEPT_DTYPES:
+            x = samples_m
+        else:
+            x = np.asarray(samples_m, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         return None, {"samples": "samples are not numbers"}
     if x.ndim != 1:
@@ -113,7 +118,7 @@ def sample_problems(
         return None, {"empty": "empty frame"}
     # One pass each for the largest and the smallest sample: both are finite exactly when
     # every sample is (NaN propagates, inf is inf), and they give the peak |x|.
-    hi, lo = float(x.max()), float(x.min())
+    hi, lo = float(_MAX(x)), float(_MIN(x))
     if not (math.isfinite(hi) and math.isfinite(lo)):
         bad = int(x.size - np.count_nonzero(np.isfinite(x)))
         return None, {"nan": f"{bad} of {x.size} samples are NaN/inf"}
@@ -123,3 +128,9 @@ def sample_problems(
             "saturated": f"saturated: |x| reached {peak:.3g} m (range {config.saturation_m:g} m)"
         }
     return x, {}
+
+
+#: Sample arrays used as they are (other types are converted to float64).
+_KEPT_DTYPES = (np.dtype(np.float64), np.dtype(np.float32))
+#: ``x.max()`` / ``x.min()`` without their Python-level wrappers (same values).
+_MAX, _MIN = np.maximum.reduce, np.minimum.reduce

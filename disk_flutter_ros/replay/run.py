@@ -16,7 +16,7 @@ kept.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -125,6 +125,8 @@ class _Collector:
         self.freq_stats: dict[str, list[float]] = {}
         self.timeline = _timeline_decimator(result.timeline)
         self.spectrogram = _spectrogram_decimator(result.spectrogram)
+        #: The bin grid last seen, its spectrogram bins and their number (_band_of).
+        self._band: tuple[np.ndarray, slice | np.ndarray, int] | None = None
 
     def t(self, ns: int) -> float:
         return (ns - self.t0) / NS
@@ -208,11 +210,11 @@ class _Collector:
                 acc[0] += 1.0
                 acc[1] += err
                 acc[2] += err * err
-        band = s.freq_hz <= SPECTROGRAM_MAX_HZ
+        band, n_band = self._band_of(s.freq_hz)
         sg = self.r.spectrogram
         if sg.freq_hz is None:
             sg.freq_hz = np.asarray(s.freq_hz[band], dtype=np.float32)
-        if sg.freq_hz.size != int(np.count_nonzero(band)):
+        if sg.freq_hz.size != n_band:
             return  # the bin grid changed (another sample rate): keep the first grid
         self.spectrogram.append(
             {
@@ -221,6 +223,19 @@ class _Collector:
                 "rows": np.asarray(s.amplitude_m[band], dtype=np.float32),
             }
         )
+
+    def _band_of(self, freq_hz: np.ndarray) -> tuple[slice | np.ndarray, int]:
+        """The bins of ``freq_hz`` kept in the spectrogram (up to SPECTROGRAM_MAX_HZ) and
+        their number: a slice when they are the first ones (ascending bins, the usual
+        case), else a mask. Found once per bin grid (spectra share their grid's array)."""
+        cached = self._band
+        if cached is not None and cached[0] is freq_hz:
+            return cached[1], cached[2]
+        band = freq_hz <= SPECTROGRAM_MAX_HZ
+        n = int(np.count_nonzero(band))
+        sel: slice | np.ndarray = slice(0, n) if bool(band[:n].all()) else band
+        self._band = (freq_hz, sel, n)
+        return sel, n
 
     def finish(self, t_end_ns: int) -> None:
         if self.zone_open is not None:
@@ -279,33 +294,39 @@ def replay(
             result.errors.append(str(exc))
             present = {}
         kinds: dict[str, str] = {}  # topic -> its last name component
-        for topic, _type, log_ns, msg in _messages(reader, result):
-            if next_update is None:
-                t_first = log_ns
-                collector = _Collector(result, log_ns, fmap)
-                next_update = log_ns + period
-            if log_ns >= next_update:
-                assert collector is not None
-                while log_ns >= next_update:
-                    collector.add(monitor.update(next_update))
-                    next_update += period
-            t_last = log_ns
-            name = kinds.get(topic)
-            if name is None:
-                name = kinds[topic] = topic.rsplit("/", 1)[-1]
-            if name == PROBE_TOPIC:
-                monitor.on_probe_frame(
-                    msg.probe_id,
-                    _stamp(msg),
-                    float(msg.sample_rate_hz),
-                    np.asarray(msg.samples_m, dtype=np.float64),
-                    float(msg.radius_m),
-                    float(msg.angle_rad),
-                )
-            elif name == SPEED_TOPIC:
-                monitor.on_speed(_stamp(msg), float(msg.speed_rpm))
-            elif name == SPEED_RPM_TOPIC:
-                monitor.on_speed(log_ns, float(msg.data))
+        on_frame, on_speed, update = monitor.on_probe_frame, monitor.on_speed, monitor.update
+        try:
+            for topic, _type, log_ns, msg in reader.messages():
+                if next_update is None:
+                    t_first = log_ns
+                    collector = _Collector(result, log_ns, fmap)
+                    next_update = log_ns + period
+                if log_ns >= next_update:
+                    assert collector is not None
+                    while log_ns >= next_update:
+                        collector.add(update(next_update))
+                        next_update += period
+                t_last = log_ns
+                name = kinds.get(topic)
+                if name is None:
+                    name = kinds[topic] = topic.rsplit("/", 1)[-1]
+                if name == PROBE_TOPIC:
+                    st = msg.header.stamp
+                    # The samples as decoded (float32): the monitor reads them as they are.
+                    on_frame(
+                        msg.probe_id,
+                        int(st.sec) * NS + int(st.nanosec),
+                        float(msg.sample_rate_hz),
+                        msg.samples_m,
+                        float(msg.radius_m),
+                        float(msg.angle_rad),
+                    )
+                elif name == SPEED_TOPIC:
+                    on_speed(_stamp(msg), float(msg.speed_rpm))
+                elif name == SPEED_RPM_TOPIC:
+                    on_speed(log_ns, float(msg.data))
+        except BagError as exc:  # raise-mode errors still end the analysis of this file cleanly
+            result.errors.append(str(exc))
         result.errors += [str(d) for d in reader.damages]
         result.errors += _missing_inputs(path, reader.counts)
         for topic, n in reader.counts.items():
@@ -345,10 +366,3 @@ def _missing_inputs(path: str | Path, counts: dict[str, int]) -> list[str]:
             "(the replay read STALE throughout)"
         )
     return out
-
-
-def _messages(reader: BagReader, result: ReplayResult) -> Iterable[tuple[str, str, int, Any]]:
-    try:
-        yield from reader.messages()
-    except BagError as exc:  # raise-mode errors still end the analysis of this file cleanly
-        result.errors.append(str(exc))
