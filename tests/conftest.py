@@ -22,3 +22,17 @@ def default_map(default_model):
     from disk_flutter_ros.solver.analysis import compute_map
 
     return compute_map(default_model)
+
+
+@pytest.fixture(scope="session")
+def system(default_model):
+    """The default disk's assembled system (matrices of the Ritz model)."""
+    from disk_flutter_ros.solver.system import assemble
+
+    return assemble(default_model)
+
+
+@pytest.fixture(scope="session")
+def zone(default_map):
+    """The default disk's lowest flutter zone."""
+    return min(default_map.flutter_zones, key=lambda z: z.start_rpm)

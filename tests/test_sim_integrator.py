@@ -27,11 +27,6 @@ FS = 10_000.0
 DT = 1.0 / FS
 
 
-@pytest.fixture(scope="module")
-def system(default_model: DiskModel):
-    return assemble(default_model)
-
-
 def _zoh_reference(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     n, p = B.shape
     aug = np.zeros((n + p, n + p))

@@ -32,11 +32,6 @@ QUIET = {"sample_rate_hz": FS, "runout_amplitude_m": 0.0, "probe_noise_rms_m": 1
 
 
 @pytest.fixture(scope="module")
-def system(default_model):
-    return assemble(default_model)
-
-
-@pytest.fixture(scope="module")
 def stable_rpm(default_map) -> float:
     """Middle of the widest window clear of zones and critical speeds (from the map)."""
     windows = default_map.safe_windows(50.0, min_rpm=750.0, critical_margin_rpm=50.0)

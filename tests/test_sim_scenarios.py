@@ -9,19 +9,8 @@ import pytest
 
 from disk_flutter_ros.errors import ConfigError
 from disk_flutter_ros.sim import SCENARIOS, SimConfig, Simulator, build_scenario, collect
-from disk_flutter_ros.solver.system import assemble
 
 FS = 10_000.0
-
-
-@pytest.fixture(scope="module")
-def system(default_model):
-    return assemble(default_model)
-
-
-@pytest.fixture(scope="module")
-def zone(default_map):
-    return min(default_map.flutter_zones, key=lambda z: z.start_rpm)
 
 
 def _states(truth: dict) -> list[str]:

@@ -36,20 +36,9 @@ from disk_flutter_ros.simbag import (
     write_sim_bag,
 )
 from disk_flutter_ros.solver.eigen import rad_s_from_rpm
-from disk_flutter_ros.solver.system import assemble
 
 FS = 10_000.0
 QUIET = {"sample_rate_hz": FS, "runout_amplitude_m": 0.0, "probe_noise_rms_m": 1e-9}
-
-
-@pytest.fixture(scope="module")
-def system(default_model):
-    return assemble(default_model)
-
-
-@pytest.fixture(scope="module")
-def zone(default_map):
-    return min(default_map.flutter_zones, key=lambda z: z.start_rpm)
 
 
 def _digest(events) -> str:
