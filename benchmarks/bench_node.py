@@ -56,29 +56,19 @@ def main() -> None:
     from disk_flutter_ros.solver.analysis import compute_map
     from disk_flutter_ros.solver.diskfile import load_disk
 
-    from rosproc import Listener
+    from rosproc import Listener, monitor_args
 
     fmap = compute_map(load_disk())
     map_file = tmp / "map.json"
     fmap.save(map_file)
     zone = next(z for z in fmap.flutter_zones if not z.open_start and not z.open_end)
-    node_cmd = [
-        sys.executable,
-        "-m",
-        "disk_flutter_ros.cli",
-        "monitor",
-        "--ros-args",
-        "-r",
-        f"__ns:={NS}",
-        "-p",
-        f"map_file:={map_file}",
-        "-p",
-        "update_rate_hz:=10.0",
-        "-p",
-        "monitor.min_dwell_s:=0.5",
-        "-p",
-        "monitor.spectrum_rate_hz:=10.0",
-    ]
+    params = {
+        "map_file": map_file,
+        "update_rate_hz": "10.0",
+        "monitor.min_dwell_s": "0.5",
+        "monitor.spectrum_rate_hz": "10.0",
+    }
+    node_cmd = [sys.executable, *monitor_args(params, NS)]
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
     proc = subprocess.Popen(
         node_cmd,

@@ -39,6 +39,17 @@ class ProgressBar:
         self.stream.flush()
 
 
+def _count(text: str) -> int:
+    """argparse type: a whole number >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 0")
+    return value
+
+
 def _add_disk_flags(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("disk (flags override the file)")
     g.add_argument("--disk", metavar="FILE", help="disk description (TOML); default: embedded")
@@ -238,7 +249,13 @@ def cmd_sim(args: argparse.Namespace) -> int:
         from .ros.sim_publisher import publish_live
 
         counts = publish_live(
-            events, start_ns, args.saw_id, args.namespace, args.speedup, args.ros_args
+            events,
+            start_ns,
+            args.saw_id,
+            args.namespace,
+            args.speedup,
+            args.ros_args,
+            wait_for_subscribers=args.wait_for_subscribers,
         )
     else:
         from .simbag import write_sim_bag
@@ -411,6 +428,14 @@ def build_parser() -> argparse.ArgumentParser:
     out.add_argument("--out", metavar="BAG", help="write a rosbag2 MCAP bag (x.mcap or a dir)")
     p.add_argument("--force", action="store_true", help="overwrite an existing bag")
     p.add_argument("--speedup", type=float, default=1.0, help="live pace (x real time)")
+    p.add_argument(
+        "--wait-for-subscribers",
+        type=_count,
+        default=0,
+        metavar="N",
+        help="with --ros: start once the speed and probe topics have N subscribers each "
+        "(at most 30 s), so none misses the start (default: start at once)",
+    )
     p.add_argument("--namespace", default="/saw1", help="the saw's namespace")
     p.add_argument("--saw-id", default="saw1")
     p.add_argument("--json", action="store_true", help="print message counts as JSON")

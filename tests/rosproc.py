@@ -7,7 +7,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -60,6 +60,18 @@ def processes() -> Iterator[Callable[..., subprocess.Popen[str]]]:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+
+
+def monitor_args(params: Mapping[str, object], ns: str | None = None) -> list[str]:
+    """Arguments after ``python`` that start the monitoring node with the ROS parameters
+    ``params`` (``name:=value``, values as written on a command line), in namespace ``ns``
+    (the default /saw1 if None)."""
+    args = ["-m", "disk_flutter_ros.cli", "monitor", "--ros-args"]
+    if ns is not None:
+        args += ["-r", f"__ns:={ns}"]
+    for name, value in params.items():
+        args += ["-p", f"{name}:={value}"]
+    return args
 
 
 class Listener:

@@ -103,3 +103,10 @@ def test_example_disk_file_in_repo_is_valid():
     example = Path(__file__).parent.parent / "examples" / "disk_3_guides.toml"
     d = json.loads(run("map", "--json", "--disk", str(example), "--rpm-max", "2500").stdout)
     assert d["disk"]["name"].startswith("example")
+
+
+@pytest.mark.parametrize("value", ["-1", "x", "1.5"])
+def test_sim_wait_for_subscribers_must_be_a_count(value):
+    proc = run("sim", "--ros", "--wait-for-subscribers", value, check=False)
+    assert proc.returncode == 2
+    assert f"--wait-for-subscribers: '{value}': must be a whole number >= 0" in proc.stderr

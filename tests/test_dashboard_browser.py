@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-from rosproc import REPO, processes, ros_env
+from rosproc import REPO, monitor_args, processes, ros_env
 
 CHROMIUM = os.environ.get("DASHBOARD_CHROMIUM", "/usr/bin/chromium")
 ARTIFACTS = Path(os.environ.get("DASHBOARD_ARTIFACTS", REPO / "tests" / "artifacts"))
@@ -245,20 +245,9 @@ def test_end_to_end_red_in_the_zone_grey_when_stale_back_after_restart(
     map_file = tmp_path / "map.json"
     default_map.save(map_file)
     env = ros_env(DOMAIN, tmp_path / "log")
-    node_args = [
-        "-m",
-        "disk_flutter_ros.cli",
-        "monitor",
-        "--ros-args",
-        "-r",
-        f"__ns:={NS}",
-        "-p",
-        f"map_file:={map_file}",
-        "-p",
-        "saw_id:=saw7",
-        "-p",
-        "publish_spectrum:=true",
-    ]
+    node_args = monitor_args(
+        {"map_file": map_file, "saw_id": "saw7", "publish_spectrum": "true"}, NS
+    )
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     shot = ARTIFACTS / "dashboard_flutter.png"
     logs = {n: tmp_path / f"{n}.log" for n in ("node", "dashboard", "pub", "node2")}

@@ -20,7 +20,7 @@ from typing import Any
 
 from fault_publisher import FAULTS
 
-from rosproc import REPO, Listener
+from rosproc import REPO, Listener, monitor_args
 
 NS = "/saw1"
 STATUS_TOPIC = f"{NS}/flutter_status"
@@ -39,11 +39,7 @@ FAST = {
 
 
 def node_args(map_file: Path, extra: dict[str, str] | None = None, fast: bool = True) -> list[str]:
-    args = ["-m", "disk_flutter_ros.cli", "monitor", "--ros-args", "-r", f"__ns:={NS}"]
-    values = {"map_file": str(map_file), **(FAST if fast else {}), **(extra or {})}
-    for k, v in values.items():
-        args += ["-p", f"{k}:={v}"]
-    return args
+    return monitor_args({"map_file": map_file, **(FAST if fast else {}), **(extra or {})}, NS)
 
 
 def listener_for(domain: int) -> Listener:

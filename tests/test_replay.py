@@ -20,7 +20,7 @@ from disk_flutter_ros.replay import ReplayResult, replay
 from disk_flutter_ros.replay.run import SPECTROGRAM_MAX_ROWS, TIMELINE_MAX_ROWS, _Collector
 from disk_flutter_ros.vocabulary import STATE_LEVEL, State
 
-from rosproc import REPO, Listener, processes, ros_env
+from rosproc import REPO, Listener, monitor_args, processes, ros_env
 
 BAGS = REPO / "bags"
 SCENARIOS = ["runup-through-zone", "steady-stable", "lock-in", "sensor-fault", "critical-pass"]
@@ -158,16 +158,7 @@ def test_live_node_fed_by_republish_matches_the_offline_replay(bag_map, tmp_path
     try:
         with processes() as start:
             start(
-                [
-                    "-m",
-                    "disk_flutter_ros.cli",
-                    "monitor",
-                    "--ros-args",
-                    "-p",
-                    f"map_file:={map_file}",
-                    "-p",
-                    "use_sim_time:=true",
-                ],
+                monitor_args({"map_file": map_file, "use_sim_time": "true"}),
                 env,
                 tmp_path / "node.log",
             )

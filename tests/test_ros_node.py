@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from rosproc import REPO, Listener, processes, ros_env
+from rosproc import REPO, Listener, monitor_args, processes, ros_env
 
 DOMAIN = 64
 NS = "/saw7"
@@ -50,18 +50,7 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
     try:
         with processes() as start:
             node = start(
-                [
-                    "-m",
-                    "disk_flutter_ros.cli",
-                    "monitor",
-                    "--ros-args",
-                    "-r",
-                    f"__ns:={NS}",
-                    "-p",
-                    f"map_file:={map_file}",
-                    "-p",
-                    "saw_id:=saw7",
-                ],
+                monitor_args({"map_file": map_file, "saw_id": "saw7"}, NS),
                 env,
                 tmp_path / "node.log",
             )

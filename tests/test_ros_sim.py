@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rosproc import Listener, processes, ros_env
+from rosproc import Listener, monitor_args, processes, ros_env
 
 DOMAIN = 66
 
@@ -57,16 +57,7 @@ def test_sim_faster_than_real_time_with_clock_and_use_sim_time(tmp_path):
     try:
         with processes() as start:
             start(
-                [
-                    "-m",
-                    "disk_flutter_ros.cli",
-                    "monitor",
-                    "--ros-args",
-                    "-r",
-                    "__ns:=/saw2",
-                    "-p",
-                    "use_sim_time:=true",
-                ],
+                monitor_args({"use_sim_time": "true"}, "/saw2"),
                 env,
                 tmp_path / "node.log",
             )
@@ -83,6 +74,8 @@ def test_sim_faster_than_real_time_with_clock_and_use_sim_time(tmp_path):
                     "/saw2",
                     "--scenario",
                     "runup-through-zone",
+                    "--wait-for-subscribers",
+                    "1",
                 ],
                 env,
                 tmp_path / "sim.log",
@@ -91,6 +84,8 @@ def test_sim_faster_than_real_time_with_clock_and_use_sim_time(tmp_path):
                 _states(listener, topic)[-3:]
             )
             seen = _states(listener, topic)
-            assert seen.index("APPROACHING") < seen.index("FLUTTER")
+            story = [(m.state, m.message[:120]) for _, m in listener.received[topic]]
+            assert "APPROACHING" in seen, story
+            assert seen.index("APPROACHING") < seen.index("FLUTTER"), story
     finally:
         listener.close()

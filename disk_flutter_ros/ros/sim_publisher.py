@@ -8,8 +8,10 @@ Stamps are the data time: the node clock at start plus the simulated time.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Iterable
+from typing import Any
 
 import rclpy
 from disk_flutter_msgs.msg import ProbeFrame, SpindleSpeed
@@ -29,10 +31,16 @@ def publish_live(
     speedup: float = 1.0,
     ros_args: list[str] | None = None,
     on_publish: object = None,
+    wait_for_subscribers: int = 0,
+    wait_timeout_s: float = 30.0,
 ) -> dict[str, int]:
     """Publish ``events`` (stamped from ``start_ns``) paced at ``speedup`` x real time.
 
-    Returns the number of messages published per topic. Stops cleanly on SIGINT/SIGTERM.
+    With ``wait_for_subscribers`` = N > 0 the run starts once the speed and the probe
+    topics each have N subscriptions matched (or after ``wait_timeout_s``, with a warning
+    on stderr), so that no subscriber misses its start; the stamps are then shifted by the
+    time waited. Returns the number of messages published per topic. Stops cleanly on
+    SIGINT/SIGTERM.
     """
     rclpy.init(args=["disk-flutter-sim", *(ros_args or [])])
     node = rclpy.create_node(SIM_NODE_NAME, namespace=namespace)
@@ -40,6 +48,11 @@ def publish_live(
     pub_probe = node.create_publisher(ProbeFrame, PROBE_TOPIC, qos.PROBES)
     pub_clock = node.create_publisher(Clock, CLOCK_TOPIC, qos.CLOCK)
     counts = {SPEED_TOPIC: 0, PROBE_TOPIC: 0, CLOCK_TOPIC: 0}
+    shift_ns = 0
+    if wait_for_subscribers > 0:
+        waited_from = clock_now_ns()
+        _wait_for_subscribers((pub_speed, pub_probe), wait_for_subscribers, wait_timeout_s)
+        shift_ns = clock_now_ns() - waited_from
     wall0 = time.monotonic()
     try:
         for ev in events:
@@ -51,15 +64,16 @@ def publish_live(
                 time.sleep(min(lag, 0.05))
             if not rclpy.ok():
                 break
+            stamp = ev.stamp_ns + shift_ns
             if isinstance(ev, SpeedSample):
-                pub_clock.publish(Clock(clock=convert.to_time(ev.stamp_ns)))
-                pub_speed.publish(convert.speed_msg(ev.stamp_ns, saw_id, ev.speed_rpm))
+                pub_clock.publish(Clock(clock=convert.to_time(stamp)))
+                pub_speed.publish(convert.speed_msg(stamp, saw_id, ev.speed_rpm))
                 counts[SPEED_TOPIC] += 1
                 counts[CLOCK_TOPIC] += 1
             elif isinstance(ev, ProbeFrameData):
                 pub_probe.publish(
                     convert.probe_msg(
-                        ev.stamp_ns,
+                        stamp,
                         ev.probe_id,
                         ev.sample_rate_hz,
                         ev.radius_m,
@@ -76,6 +90,21 @@ def publish_live(
         node.destroy_node()
         rclpy.try_shutdown()
     return counts
+
+
+def _wait_for_subscribers(publishers: tuple[Any, ...], n: int, timeout_s: float) -> None:
+    """Until every publisher has ``n`` matched subscriptions (discovery runs in the
+    middleware's own threads: no spinning needed), at most ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while any(p.get_subscription_count() < n for p in publishers):
+        if time.monotonic() >= deadline:
+            found = ", ".join(f"{p.topic_name}: {p.get_subscription_count()}" for p in publishers)
+            sys.stderr.write(
+                f"disk-flutter sim: warning: waited {timeout_s:g} s for {n} subscriber(s) "
+                f"per topic ({found}); starting anyway\n"
+            )
+            return
+        time.sleep(0.05)
 
 
 def clock_now_ns() -> int:
