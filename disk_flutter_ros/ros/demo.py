@@ -160,11 +160,13 @@ def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.s
         spin_for(60.0, until=lambda: latest["status"] is not None)
         if latest["status"] is None:
             raise RuntimeError(f"the monitor node did not come up; see {logs / 'monitor.log'}")
-        time.sleep(1.0)  # let the recorder discover the topics
+        # Start the run once the monitor and the recorder both hear the saw's topics.
         sim = children.start(
             "sim",
             "sim",
             "--ros",
+            "--wait-for-subscribers",
+            "2",
             "--scenario",
             scenario,
             "--map",
