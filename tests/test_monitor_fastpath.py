@@ -5,8 +5,8 @@ search (find_peaks_many) against welch_spectrum / find_peaks, and the peak searc
 a plain bin-by-bin search; the bisection in TimeSeries.since; the ring's absolute sample
 count; the incremental growth history against the plain regression (log_slope), and the
 batched growth rates of several histories against one by one; matching and merging many
-peaks at once against match_peak and a plain greedy merge; the cached sample-rate check,
-float32 samples read as they are; the medians against np.median.
+peaks at once against a plain one-peak labelling and a plain greedy merge; the cached
+sample-rate check, float32 samples read as they are; the medians against np.median.
 """
 
 from __future__ import annotations
@@ -24,10 +24,10 @@ from disk_flutter_ros.monitor.growth import GrowthHistory, growth_rates, log_slo
 from disk_flutter_ros.monitor.lockin import _median
 from disk_flutter_ros.monitor.matching import (
     line_table,
-    match_peak,
     match_peaks,
     merge_order,
     merge_peaks,
+    runout_hz,
 )
 from disk_flutter_ros.monitor.spectrum import (
     TINY_M,
@@ -297,6 +297,29 @@ def test_batched_growth_rates_equal_one_history_at_a_time():
     assert growth_rates(hs, np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0)).size == 0
 
 
+def _plain_match_peak(freq_hz, amplitude_m, lines, speed_rpm, cfg, growth, probe_id):
+    """One peak labelled the plain way (the reference): the nearest runout order within
+    its tolerance, else the nearest predicted line within its tolerance, else unexplained."""
+    if math.isfinite(speed_rpm) and speed_rpm > 0:
+        best = None
+        for k in range(1, cfg.runout_orders + 1):
+            g = runout_hz(speed_rpm, k)
+            d = abs(freq_hz - g)
+            if d <= cfg.match_tolerance(g) and (best is None or d < best[0]):
+                best = (d, g)
+        if best is not None:
+            return Peak(freq_hz, amplitude_m, "runout", "runout", best[1], growth, probe_id)
+    near = None
+    for ln in lines:
+        d = abs(ln.freq_hz - freq_hz)
+        if d <= cfg.match_tolerance(ln.freq_hz) and (near is None or d < near[0]):
+            near = (d, ln)
+    if near is not None:
+        ln = near[1]
+        return Peak(freq_hz, amplitude_m, ln.label, "line", ln.freq_hz, growth, probe_id)
+    return Peak(freq_hz, amplitude_m, "", "unexplained", math.nan, growth, probe_id)
+
+
 def test_matching_many_peaks_equals_match_peak():
     fmap, cfg = toy_map(), MonitorConfig(runout_orders=2)
     rng = np.random.default_rng(3)
@@ -310,7 +333,9 @@ def test_matching_many_peaks_equals_match_peak():
         g = rng.normal(size=len(f)).tolist()
         pid = [f"p{i % 3}" for i in range(len(f))]
         got = match_peaks(f, a, g, pid, table, speed, cfg)
-        want = tuple(match_peak(f[i], a[i], lines, speed, cfg, g[i], pid[i]) for i in range(len(f)))
+        want = tuple(
+            _plain_match_peak(f[i], a[i], lines, speed, cfg, g[i], pid[i]) for i in range(len(f))
+        )
         assert got == want
         assert {p.kind for p in got} >= {"unexplained"}
 

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from .buffers import NS_PER_S
 from .spectrum import TINY_M, Spectrum
 
 FloatArray = npt.NDArray[np.float64]
@@ -113,15 +114,8 @@ class GrowthHistory:
             slots, ends = self._slots, self._ends
             end = ends[slots[-1]]
             key = tuple([ends[j] - end for j in slots])
-            times = _TIMES.get(key)
-            if times is None:
-                t = np.array([d * 1e-9 for d in key])
-                tc = t - np.add.reduce(t) / t.size  # t - t.mean()
-                tc.flags.writeable = False  # shared by every history
-                if len(_TIMES) >= _TIMES_MAX:
-                    _TIMES.clear()
-                times = _TIMES[key] = (tc, float(np.dot(tc, tc)))
-            self._sel = _Selection(np.array(slots, dtype=np.intp), times[0], times[1], key)
+            tc, ss = centred_times(key)
+            self._sel = _Selection(np.array(slots, dtype=np.intp), tc, ss, key)
         return self._sel
 
     def rates(self, freqs_hz: Sequence[float], tolerances_hz: Sequence[float]) -> list[float]:
@@ -135,9 +129,26 @@ class GrowthHistory:
         return growth_rates([self], which, f, tol).tolist()
 
 
-#: Centred times (s) and their sum of squares, by the end stamps of a selection relative
-#: to its newest (ns): the same for every probe sampled together, and for every window of
-#: a steady stream (bounded: cleared when full).
+def centred_times(rel_ns: tuple[int, ...]) -> tuple[FloatArray, float]:
+    """Sample times (s) minus their mean, and their sum of squares, for a regression on
+    stamps given relative to the newest (ns).
+
+    The same stamps recur (every probe sampled together, every window of a steadily
+    sampled stream), so results are kept in a bounded table (cleared when full) and shared:
+    the array is read-only.
+    """
+    times = _TIMES.get(rel_ns)
+    if times is None:
+        t = np.array(rel_ns, dtype=np.float64) / NS_PER_S
+        tc = t - np.add.reduce(t) / t.size  # t - t.mean() without np.mean's overhead
+        tc.flags.writeable = False
+        if len(_TIMES) >= _TIMES_MAX:
+            _TIMES.clear()
+        times = _TIMES[rel_ns] = (tc, float(np.dot(tc, tc)))
+    return times
+
+
+#: centred_times results by their relative stamps (bounded).
 _TIMES: dict[tuple[int, ...], tuple[FloatArray, float]] = {}
 _TIMES_MAX = 256
 

@@ -55,27 +55,10 @@ def match_peak(
     probe_id : str
         Probe of the peak, copied into the result.
     """
-    if math.isfinite(speed_rpm) and speed_rpm > 0:
-        best: tuple[float, float] | None = None
-        for k in range(1, config.runout_orders + 1):
-            g = runout_hz(speed_rpm, k)
-            d = abs(freq_hz - g)
-            if d <= config.match_tolerance(g) and (best is None or d < best[0]):
-                best = (d, g)
-        if best is not None:
-            return Peak(freq_hz, amplitude_m, RUNOUT, RUNOUT, best[1], growth_rate_1_s, probe_id)
-    if lines:
-        f = np.fromiter((ln.freq_hz for ln in lines), dtype=float, count=len(lines))
-        tol = np.maximum(config.match_tolerance_hz, config.match_tolerance_rel * np.abs(f))
-        dist = np.abs(f - freq_hz)
-        dist = np.where(dist <= tol, dist, np.inf)
-        j = int(np.argmin(dist))
-        if math.isfinite(float(dist[j])):
-            line = lines[j]
-            return Peak(
-                freq_hz, amplitude_m, line.label, LINE, line.freq_hz, growth_rate_1_s, probe_id
-            )
-    return Peak(freq_hz, amplitude_m, "", UNEXPLAINED, math.nan, growth_rate_1_s, probe_id)
+    table = line_table(lines, config)
+    return match_peaks(
+        [freq_hz], [amplitude_m], [growth_rate_1_s], [probe_id], table, speed_rpm, config
+    )[0]
 
 
 class LineTable(NamedTuple):

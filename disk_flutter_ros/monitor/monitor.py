@@ -31,7 +31,7 @@ from .buffers import NS_PER_S, ProbeStream, TimeSeries
 from .conditions import Observed, alarm_conditions, heading_into
 from .config import MonitorConfig
 from .faults import FaultLog
-from .growth import GrowthHistory, growth_rates
+from .growth import GrowthHistory, centred_times, growth_rates
 from .lockin import NOT_LOCKED, LockIn, LockInDetector
 from .matching import LineTable, line_table, match_peaks, merge_order
 from .messages import Situation, compose
@@ -58,9 +58,6 @@ FLAT_MIN_SAMPLES = 16
 #: a line moves at most n/60 Hz per rpm (0.07 Hz for n = 8 over 0.5 rpm), far inside the
 #: matching tolerance.
 LINE_SPEED_STEP_RPM = 0.5
-#: Sets of speed-sample times kept for the acceleration regression (steady sampling needs
-#: one or two; a jittery clock has new ones: the table is cleared when full).
-ACCEL_TIMES_KEPT = 16
 
 _NO_LINES = LineTable((), np.empty(0), np.empty(0))
 #: ``x.max()`` / ``x.min()`` without their Python-level wrappers (same values).
@@ -70,6 +67,7 @@ _FRAME_KINDS = frozenset(
     {"stamp", "samples", "empty", "nan", "saturated", "rate", "order", "ahead"}
 )
 _SPEED_KINDS = frozenset({"stamp", "value", "order", "ahead"})
+_SPEED_CLOCK_KEY = ("speed", "clock")
 
 
 @dataclass
@@ -138,15 +136,12 @@ class Monitor:
         self._probes: dict[str, _Probe] = {}
         self._analysis = _Analysis()
         self._period_ns = round(NS_PER_S / cfg.spectrum_rate_hz)
-        self._probe_ahead_ns = cfg.probe_timeout_s * NS_PER_S  # see _ahead_of_clock
         self._last_spectrum_now: int | None = None
         self._last_now = 0
         self._accel_cache: tuple[int, float] = (-1, math.nan)
         self._accel_window_ns = round(cfg.speed_trend_window_s * NS_PER_S)
-        self._accel_times: dict[bytes, tuple[FloatArray, np.float64]] = {}
         self._rec_cache: tuple[float, Recommendation] | None = None
         self._lines_cache: tuple[float, LineTable] = (math.nan, _NO_LINES)
-        self._line_table = _NO_LINES  # the lines _lines returned last, as arrays
 
     # -- read-only views -----------------------------------------------------------------
     @property
@@ -292,7 +287,7 @@ class Monitor:
         t = as_stamp(stamp_ns)
         if t is None:
             issues["stamp"] = f"invalid stamp {stamp_ns!r:.40}"
-        elif t - self._last_now > self._probe_ahead_ns:  # cheap pre-test
+        else:
             ahead = self._ahead_of_clock(t, cfg.probe_timeout_s)
             if ahead is not None:
                 issues["ahead"] = ahead
@@ -354,19 +349,9 @@ class Monitor:
         t, v = self._speed.since(last[0] - w_ns)
         accel = math.nan
         if t.size >= 3 and int(t[-1]) - int(t[0]) >= 0.25 * w_ns:
-            # The centred times and their sum of squares depend only on the stamps relative
-            # to the newest: the same at every update of a steadily sampled speed.
-            rel = t - t[-1]
-            key = rel.tobytes()
-            times = self._accel_times.get(key)
-            if times is None:
-                ts = rel / NS_PER_S
-                # x - x.mean(), with the same sum and division but without np.mean's overhead
-                tc = ts - np.add.reduce(ts) / ts.size
-                if len(self._accel_times) >= ACCEL_TIMES_KEPT:
-                    self._accel_times.clear()
-                times = self._accel_times[key] = (tc, np.dot(tc, tc))
-            tc, ss = times
+            # The centred times depend only on the stamps relative to the newest: the same
+            # at every update of a steadily sampled speed (kept by centred_times).
+            tc, ss = centred_times(tuple((t - t[-1]).tolist()))
             accel = float(np.dot(tc, v - np.add.reduce(v) / v.size) / ss)
         self._accel_cache = (last[0], accel)
         return accel
@@ -438,7 +423,8 @@ class Monitor:
     def _analyse(self, now: int) -> None:
         cfg = self._cfg
         _, speed = self._latest_speed()
-        lines = self._lines(speed)
+        line_table = self._lines(speed)
+        lines = line_table.lines
         timeout_ns = cfg.probe_timeout_s * NS_PER_S
         spectra: dict[str, Spectrum] = {}
         current: list[tuple[_Probe, Spectrum]] = []
@@ -473,7 +459,7 @@ class Monitor:
             [float(table.amplitude_m[i]) for i in kept],
             [growth[i] for i in kept],
             [current[owner[i]][0].pid for i in kept],
-            self._line_table,
+            line_table,
             speed,
             cfg,
         )
@@ -509,18 +495,15 @@ class Monitor:
             shown = next(iter(spectra.values()))
         self._analysis = _Analysis(peaks, vibration, dominant, component, lockin, shown, lines)
 
-    def _lines(self, speed: float) -> tuple[PredictedLine, ...]:
-        """The map's predicted lines at ``speed`` (rpm), re-read only when it moved; their
-        :class:`LineTable` is left in ``_line_table``."""
+    def _lines(self, speed: float) -> LineTable:
+        """The map's predicted lines at ``speed`` (rpm), re-read only when it moved."""
         if not math.isfinite(speed):
-            self._line_table = _NO_LINES
-            return ()
+            return _NO_LINES
         at, table = self._lines_cache
         if not abs(speed - at) <= LINE_SPEED_STEP_RPM:
             table = line_table(self._map.predicted_lines(speed), self._cfg)
             self._lines_cache = (speed, table)
-        self._line_table = table
-        return table.lines
+        return table
 
     def _zone_for_component(self, speed: float) -> Zone | None:
         if not math.isfinite(speed):
@@ -544,7 +527,7 @@ class Monitor:
             age = (now - t_speed) / NS_PER_S
             if age > cfg.speed_timeout_s:
                 out.append(f"speed: no data for {age:.1f} s")
-            self._clock_check("speed", t_speed, now, cfg.speed_timeout_s * NS_PER_S)
+            self._clock_check(_SPEED_CLOCK_KEY, t_speed, now, cfg.speed_timeout_s * NS_PER_S)
         for pid in cfg.expected_probes:
             if pid not in self._probes:
                 out.append(f"probe {pid}: no data received")
@@ -560,7 +543,7 @@ class Monitor:
             age = (now - end) / NS_PER_S
             if age > cfg.probe_timeout_s:
                 out.append(f"{probe.source}: no data for {age:.1f} s")
-            self._clock_check(probe.source, end, now, ahead_ns, probe.clock_key)
+            self._clock_check(probe.clock_key, end, now, ahead_ns)
             if probe.spectrum is not None:
                 ready += 1
             else:
@@ -574,14 +557,12 @@ class Monitor:
             )
         return out
 
-    def _clock_check(
-        self, source: str, stamp: int, now: int, tol_ns: float, key: tuple[str, str] | None = None
-    ) -> None:
-        key = (source, "clock") if key is None else key
+    def _clock_check(self, key: tuple[str, str], stamp: int, now: int, tol_ns: float) -> None:
+        """Fault ``key`` = (source, "clock") while the newest data is ahead of ``now``."""
         if stamp - now > tol_ns:
             self._faults.set(
                 key,
-                f"{source}: data stamped {(stamp - now) / NS_PER_S:.1f} s ahead of the clock",
+                f"{key[0]}: data stamped {(stamp - now) / NS_PER_S:.1f} s ahead of the clock",
             )
         else:
             self._faults.clear(key)
