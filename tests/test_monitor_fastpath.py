@@ -87,7 +87,8 @@ def test_reused_segments_give_the_plain_welch_spectrum(offset):
         window = data[max(start, end - cap) : end]
         idx = end - start  # absolute index just after the newest sample, in this epoch
         ns = end * 500_000
-        got = est.spectrum("p", window, idx, epoch, FS, ns, 1000.0, *BAND)
+        request = SpectrumRequest(est, "p", window, idx, epoch, FS, ns, 1000.0)
+        (got,) = welch_spectra([request], *BAND)
         want = welch_spectrum("p", window, FS, ns, 1000.0, *BAND)
         _same_spectrum(want, got)
         checked += got is not None
@@ -214,7 +215,7 @@ def test_growth_rates_equal_the_plain_regression():
 def test_sample_checks_and_the_cached_rate_check():
     cfg = MonitorConfig()
     assert rate_problem(20000.0, cfg) is None
-    assert rate_problem(20000.0, cfg) is None  # cached
+    assert rate_problem(20000.0, cfg) is None  # the same answer again
     assert rate_problem(np.float64(20000.0), cfg) is None
     assert "too low" in str(rate_problem(3.0, cfg))
     assert "impossible" in str(rate_problem(float("nan"), cfg))

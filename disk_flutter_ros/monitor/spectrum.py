@@ -338,32 +338,6 @@ class WelchEstimator:
         self._powers: dict[int, FloatArray] = {}
         self._scratch = _Scratch()
 
-    def clear(self) -> None:
-        """Forget every kept segment."""
-        self._layout = None
-        self._powers.clear()
-
-    def spectrum(
-        self,
-        probe_id: str,
-        samples: FloatArray,
-        end_index: int,
-        epoch: int,
-        sample_rate_hz: float,
-        end_stamp_ns: int,
-        speed_rpm: float,
-        window_s: float,
-        segment_s: float,
-        min_freq_hz: float,
-        max_freq_hz: float,
-    ) -> Spectrum | None:
-        """:func:`welch_spectrum` of ``samples``, whose last sample has the absolute
-        index ``end_index - 1`` in numbering ``epoch`` (see :class:`SpectrumRequest`)."""
-        request = SpectrumRequest(
-            self, probe_id, samples, end_index, epoch, sample_rate_hz, end_stamp_ns, speed_rpm
-        )
-        return welch_spectra([request], window_s, segment_s, min_freq_hz, max_freq_hz)[0]
-
 
 class SpectrumRequest(NamedTuple):
     """One window for :func:`welch_spectra`.

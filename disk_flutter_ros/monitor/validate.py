@@ -59,29 +59,6 @@ def speed_problem(speed_rpm: object, config: MonitorConfig) -> str | None:
 
 def rate_problem(sample_rate_hz: object, config: MonitorConfig) -> str | None:
     """Why a sample rate (Hz) cannot be used, or None if it can."""
-    key = (
-        sample_rate_hz,
-        config.max_sample_rate_hz,
-        config.segment_s,
-        config.min_freq_hz,
-        config.max_freq_hz,
-    )
-    if type(sample_rate_hz) is float and key in _GOOD_RATES:
-        return None  # checked before with the same settings (frames repeat their rate)
-    problem = _rate_problem(sample_rate_hz, config)
-    if problem is None and type(sample_rate_hz) is float:
-        if len(_GOOD_RATES) >= _GOOD_RATES_MAX:
-            _GOOD_RATES.clear()
-        _GOOD_RATES.add(key)
-    return problem
-
-
-#: (rate, settings) found valid by :func:`rate_problem` (bounded; only exact floats).
-_GOOD_RATES: set[tuple[object, float, float, float, float]] = set()
-_GOOD_RATES_MAX = 256
-
-
-def _rate_problem(sample_rate_hz: object, config: MonitorConfig) -> str | None:
     fs = as_float(sample_rate_hz)
     if fs is None or not math.isfinite(fs) or fs <= 0 or fs > config.max_sample_rate_hz:
         return (
