@@ -311,11 +311,10 @@ def replay(
                 if name is None:
                     name = kinds[topic] = topic.rsplit("/", 1)[-1]
                 if name == PROBE_TOPIC:
-                    st = msg.header.stamp
                     # The samples as decoded (float32): the monitor reads them as they are.
                     on_frame(
                         msg.probe_id,
-                        int(st.sec) * NS + int(st.nanosec),
+                        _stamp(msg),
                         float(msg.sample_rate_hz),
                         msg.samples_m,
                         float(msg.radius_m),

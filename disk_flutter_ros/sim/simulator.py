@@ -36,6 +36,7 @@ children (the forces; the probe noise), so a seed gives the same bytes every run
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from collections import OrderedDict, deque
@@ -335,16 +336,9 @@ class Simulator:
             A, self._input_shapes, self._output_shapes, self._rim_shapes, self._max_freq_hz
         )
 
-    def _block_speeds(self, speeds_rpm: FloatArray) -> FloatArray:
-        """_block_speed of every block from the speeds at the block edges (the same floats)."""
-        s0, s1 = speeds_rpm[:-1], speeds_rpm[1:]
-        mid = 0.5 * (s0 + s1)
-        q = self.config.speed_resolution_rpm
-        if q == 0:
-            return mid
-        return np.where(s0 == s1, mid, np.round(mid / q) * q)
-
     def _block_speed(self, s0: float, s1: float) -> float:
+        """The speed (rpm) a block's linear system is built at, from the speeds at its
+        edges: the mean, rounded to ``speed_resolution_rpm`` while the speed changes."""
         mid = 0.5 * (s0 + s1)
         q = self.config.speed_resolution_rpm
         if s0 == s1 or q == 0:
@@ -398,8 +392,8 @@ class Simulator:
         ahead: _Prefetcher | None = None
         if self.prefetch:
             # the block keys if the achieved speed follows the command (a strong drive)
-            speeds = self._block_speeds(np.asarray(command))
-            plan = dict.fromkeys(zip(speeds.tolist(), tractions, strict=True))
+            speeds = [self._block_speed(a, b) for a, b in itertools.pairwise(command)]
+            plan = dict.fromkeys(zip(speeds, tractions, strict=True))
             keys = [k for k in plan if k not in self._cache]
             if len(keys) > 1:  # the first one is computed here meanwhile
                 ahead = _Prefetcher(self._compute, keys, PREFETCH_AHEAD, start=1)
