@@ -10,16 +10,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from .errors import DiskFlutterError
-
-#: Named scenarios of the simulator (disk_flutter_ros.sim.scenarios.SCENARIOS).
-SCENARIO_NAMES = (
-    "runup-through-zone",
-    "steady-stable",
-    "lock-in",
-    "sensor-fault",
-    "critical-pass",
-    "cutting",
-)
+from .vocabulary import SCENARIO_NAMES
 
 
 class ProgressBar:

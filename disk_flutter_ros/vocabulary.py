@@ -65,6 +65,17 @@ STATE_LEVEL: dict[State, Level] = {
     State.STALE: Level.STALE,
 }
 
+#: The simulator's named scenarios (the keys of disk_flutter_ros.sim.scenarios.SCENARIOS,
+#: in this order: a test checks it), for command lines that must not import the simulator.
+SCENARIO_NAMES = (
+    "runup-through-zone",
+    "steady-stable",
+    "lock-in",
+    "sensor-fault",
+    "critical-pass",
+    "cutting",
+)
+
 # -- ROS names (relative topics live in the saw's namespace) ---------------------------------
 DEFAULT_NAMESPACE = "/saw1"
 DEFAULT_SAW_ID = "saw1"

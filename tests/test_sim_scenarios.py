@@ -9,6 +9,7 @@ import pytest
 
 from disk_flutter_ros.errors import ConfigError
 from disk_flutter_ros.sim import SCENARIOS, SimConfig, Simulator, build_scenario, collect
+from disk_flutter_ros.vocabulary import SCENARIO_NAMES
 
 FS = 10_000.0
 
@@ -20,6 +21,10 @@ def _states(truth: dict) -> list[str]:
 def _rms_per_s(y: np.ndarray) -> np.ndarray:
     n = y.shape[1] // int(FS)
     return np.sqrt(np.nanmean(y[:, : n * int(FS)].reshape(y.shape[0], n, -1) ** 2, axis=(0, 2)))
+
+
+def test_the_command_lines_offer_exactly_the_simulator_scenarios():
+    assert tuple(SCENARIOS) == SCENARIO_NAMES
 
 
 def test_every_scenario_builds_and_its_truth_is_plain_json(default_map):

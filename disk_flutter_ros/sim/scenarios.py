@@ -454,8 +454,8 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "steady-stable": steady_stable,
     "lock-in": lock_in,
     "sensor-fault": sensor_fault,
-    "cutting": cutting,
     "critical-pass": critical_pass,
+    "cutting": cutting,
 }
 
 
