@@ -38,7 +38,7 @@ sys.path.insert(0, str(REPO))
 from disk_flutter_ros.bag import read_messages  # noqa: E402
 from disk_flutter_ros.replay import replay  # noqa: E402
 from disk_flutter_ros.sim import SimConfig, Simulator, parse_profile  # noqa: E402
-from disk_flutter_ros.simbag import write_sim_bag  # noqa: E402
+from disk_flutter_ros.simbag import run_metadata, write_sim_bag  # noqa: E402
 from disk_flutter_ros.solver.analysis import compute_map  # noqa: E402
 from disk_flutter_ros.solver.diskfile import load_disk  # noqa: E402
 from disk_flutter_ros.solver.flutter_map import FlutterMap  # noqa: E402
@@ -86,13 +86,7 @@ def ensure_bag(minutes: float) -> Path:
     tmp = staging / path.name  # the bag folder, named as it will be
 
     def metadata() -> dict[str, object]:
-        return {
-            "disk_model": model.to_dict(),
-            "scenario": "profile",
-            "sim_config": config.to_dict(),
-            "seed": SEED,
-            "ground_truth": {"profile": profile.to_text()},
-        }
+        return run_metadata(model, "profile", config, SEED, {"profile": profile.to_text()})
 
     write_sim_bag(tmp, sim.run(profile), "/saw1", "saw1", metadata, overwrite=True)
     tmp.replace(path)  # atomic: a killed run never leaves a half bag under the cache name

@@ -65,7 +65,7 @@ def shift(minutes: float) -> str:
 def write_bag(path: Path, minutes: float) -> dict[str, int]:
     """The simulator's shift into ``path`` (run in a child process); the counts written."""
     from disk_flutter_ros.sim import SimConfig, Simulator, default_probes, parse_profile
-    from disk_flutter_ros.simbag import write_sim_bag
+    from disk_flutter_ros.simbag import run_metadata, write_sim_bag
     from disk_flutter_ros.solver.diskfile import load_disk
 
     model = load_disk()
@@ -74,13 +74,7 @@ def write_bag(path: Path, minutes: float) -> dict[str, int]:
     sim = Simulator(model, probes=default_probes(model)[:PROBES], config=config, seed=SEED)
 
     def metadata() -> dict[str, object]:
-        return {
-            "disk_model": model.to_dict(),
-            "scenario": "soak shift",
-            "sim_config": config.to_dict(),
-            "seed": SEED,
-            "ground_truth": {"profile": profile.to_text()},
-        }
+        return run_metadata(model, "soak shift", config, SEED, {"profile": profile.to_text()})
 
     return write_sim_bag(path, sim.run(profile), "/saw1", "saw1", metadata)
 

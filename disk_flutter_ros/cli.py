@@ -249,7 +249,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
             wait_for_subscribers=args.wait_for_subscribers,
         )
     else:
-        from .simbag import write_sim_bag
+        from .simbag import run_metadata, write_sim_bag
 
         def metadata() -> dict[str, Any]:
             truth = (
@@ -257,13 +257,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
                 if scenario is not None
                 else {"profile": profile.to_text()}
             )
-            return {
-                "disk_model": model.to_dict(),
-                "scenario": name,
-                "sim_config": config.to_dict(),
-                "seed": args.seed,
-                "ground_truth": truth,
-            }
+            return run_metadata(model, name, config, args.seed, truth)
 
         t0 = time.perf_counter()
         counts = write_sim_bag(

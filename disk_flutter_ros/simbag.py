@@ -23,7 +23,8 @@ import numpy as np
 
 from .bag import PROJECT_METADATA, BagWriter
 from .bag.schemas import codec
-from .sim import ProbeFrameData, SimEvent, SpeedSample
+from .sim import ProbeFrameData, SimConfig, SimEvent, SpeedSample
+from .solver.model import DiskModel
 from .vocabulary import PROBE_TOPIC, SPEED_TOPIC
 
 SPEED_TYPE = "disk_flutter_msgs/msg/SpindleSpeed"
@@ -129,6 +130,25 @@ class _Templates:
             return None
         out += samples.tobytes()
         return bytes(out)
+
+
+def run_metadata(
+    model: DiskModel,
+    scenario: str,
+    config: SimConfig,
+    seed: int,
+    ground_truth: Mapping[str, Any],
+) -> dict[str, Any]:
+    """The project metadata of a simulated run, as replay reads it: the disk model (the
+    map is rebuilt from it), the scenario's name, the simulator settings, the seed and the
+    ground truth (for a plain profile: ``{"profile": text}``)."""
+    return {
+        "disk_model": model.to_dict(),
+        "scenario": scenario,
+        "sim_config": config.to_dict(),
+        "seed": seed,
+        "ground_truth": dict(ground_truth),
+    }
 
 
 def write_sim_bag(
