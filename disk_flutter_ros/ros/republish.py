@@ -12,7 +12,7 @@ from rosgraph_msgs.msg import Clock
 
 from ..bag import BagReader, summary
 from ..vocabulary import CLOCK_TOPIC, PROBE_TOPIC, SPEED_TOPIC
-from . import convert, qos
+from . import convert, pacing, qos
 from .types import message_class
 
 _QOS = {SPEED_TOPIC: qos.SENSOR, PROBE_TOPIC: qos.PROBES}
@@ -41,12 +41,7 @@ def republish(
             if (topics is None or topic in topics) and topic not in pubs:
                 profile = _QOS.get(topic.rsplit("/", 1)[-1], qos.LATCHED)
                 pubs[topic] = node.create_publisher(message_class(info.type_name), topic, profile)
-    deadline = time.monotonic() + DISCOVERY_WAIT_S
-    while time.monotonic() < deadline and not all(
-        p.get_subscription_count() > 0  # type: ignore[attr-defined]
-        for p in [clock, *pubs.values()]
-    ):
-        time.sleep(0.05)
+    pacing.wait_for_subscribers([clock, *pubs.values()], 1, DISCOVERY_WAIT_S)
     try:
         wall0 = time.monotonic()
         t0: int | None = None
@@ -55,9 +50,7 @@ def republish(
             for raw in reader.raw_messages(topics):
                 if t0 is None:
                     t0 = raw.log_time_ns
-                due = wall0 + (raw.log_time_ns - t0) / 1e9 / speedup
-                while (lag := due - time.monotonic()) > 0:
-                    time.sleep(min(lag, 0.05))
+                pacing.sleep_until(wall0 + (raw.log_time_ns - t0) / 1e9 / speedup)
                 if not rclpy.ok():
                     return counts
                 pub = pubs.get(raw.topic)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Iterable
-from typing import Any
 
 import rclpy
 from disk_flutter_msgs.msg import ProbeFrame, SpindleSpeed
@@ -20,7 +19,7 @@ from rosgraph_msgs.msg import Clock
 
 from ..sim import ProbeFrameData, SimEvent, SpeedSample
 from ..vocabulary import CLOCK_TOPIC, DEFAULT_NAMESPACE, PROBE_TOPIC, SIM_NODE_NAME, SPEED_TOPIC
-from . import convert, qos
+from . import convert, pacing, qos
 
 
 def publish_live(
@@ -51,17 +50,18 @@ def publish_live(
     shift_ns = 0
     if wait_for_subscribers > 0:
         waited_from = clock_now_ns()
-        _wait_for_subscribers((pub_speed, pub_probe), wait_for_subscribers, wait_timeout_s)
+        pubs = (pub_speed, pub_probe)
+        if not pacing.wait_for_subscribers(pubs, wait_for_subscribers, wait_timeout_s):
+            found = ", ".join(f"{p.topic_name}: {p.get_subscription_count()}" for p in pubs)
+            sys.stderr.write(
+                f"disk-flutter sim: warning: waited {wait_timeout_s:g} s for "
+                f"{wait_for_subscribers} subscriber(s) per topic ({found}); starting anyway\n"
+            )
         shift_ns = clock_now_ns() - waited_from
     wall0 = time.monotonic()
     try:
         for ev in events:
-            due = wall0 + (ev.stamp_ns - start_ns) / 1e9 / speedup
-            while True:
-                lag = due - time.monotonic()
-                if lag <= 0:
-                    break
-                time.sleep(min(lag, 0.05))
+            pacing.sleep_until(wall0 + (ev.stamp_ns - start_ns) / 1e9 / speedup)
             if not rclpy.ok():
                 break
             stamp = ev.stamp_ns + shift_ns
@@ -90,21 +90,6 @@ def publish_live(
         node.destroy_node()
         rclpy.try_shutdown()
     return counts
-
-
-def _wait_for_subscribers(publishers: tuple[Any, ...], n: int, timeout_s: float) -> None:
-    """Until every publisher has ``n`` matched subscriptions (discovery runs in the
-    middleware's own threads: no spinning needed), at most ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    while any(p.get_subscription_count() < n for p in publishers):
-        if time.monotonic() >= deadline:
-            found = ", ".join(f"{p.topic_name}: {p.get_subscription_count()}" for p in publishers)
-            sys.stderr.write(
-                f"disk-flutter sim: warning: waited {timeout_s:g} s for {n} subscriber(s) "
-                f"per topic ({found}); starting anyway\n"
-            )
-            return
-        time.sleep(0.05)
 
 
 def clock_now_ns() -> int:
