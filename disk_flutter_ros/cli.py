@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from .errors import DiskFlutterError
+from .threads import limit_process
 from .vocabulary import SCENARIO_NAMES
 
 
@@ -140,6 +141,43 @@ def cmd_map(args: argparse.Namespace) -> int:
         for what, path in (("map", args.out), ("Campbell plot", args.plot)):
             if path:
                 sys.stdout.write(f"{what} written to {path}\n")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Versions and the BLAS thread pools in force in this (CLI) process: what a bug report
+    needs, and the check that the package's thread limit holds (see ``threads``)."""
+    import platform
+
+    import numpy
+    import scipy
+    from threadpoolctl import threadpool_info
+
+    from . import __version__
+    from .threads import blas_threads
+
+    pools = [
+        {k: pool.get(k) for k in ("internal_api", "user_api", "prefix", "version", "num_threads")}
+        for pool in threadpool_info()
+    ]
+    info = {
+        "disk_flutter_ros": __version__,
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "blas_threads": blas_threads(),
+        "thread_pools": pools,
+    }
+    if args.json:
+        sys.stdout.write(json.dumps(info) + "\n")
+        return 0
+    for key in ("disk_flutter_ros", "python", "numpy", "scipy", "blas_threads"):
+        sys.stdout.write(f"{key:18s} {info[key]}\n")
+    for pool in pools:
+        sys.stdout.write(
+            f"thread pool        {pool['internal_api']} {pool['version']} ({pool['prefix']}):"
+            f" {pool['num_threads']} threads\n"
+        )
     return 0
 
 
@@ -383,6 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_map)
 
+    p = sub.add_parser("info", help="versions and the BLAS thread pools this process uses")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_info)
+
     p = sub.add_parser("modes", help="eigenvalues at one speed, with labels")
     _add_disk_flags(p)
     p.add_argument("--rpm", type=float, required=True, metavar="X", help="speed (rpm)")
@@ -495,6 +537,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.ros_args = extra
     try:
+        limit_process()
         return int(args.func(args))
     except DiskFlutterError as exc:
         sys.stderr.write(f"disk-flutter {args.command}: error: {exc}\n")

@@ -142,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m disk_flutter_ros.dashboard``: everything from ``--ros-args`` on is rclpy's."""
     from ..errors import DiskFlutterError
+    from ..threads import limit_process
 
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
@@ -152,6 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv[:cut])
     args.ros_args = argv[cut:]
     try:
+        limit_process()
         return run(args)
     except (DiskFlutterError, OSError) as exc:  # OSError: e.g. an unreadable map file
         sys.stderr.write(f"disk-flutter dashboard: error: {exc}\n")

@@ -24,6 +24,7 @@ import numpy.typing as npt
 from ..solver.critical import CriticalSpeed
 from ..solver.flutter_map import FlutterMap, PredictedLine
 from ..solver.zones import Zone
+from ..threads import blas_limited
 from ..vocabulary import STATE_LEVEL, State
 from .alarm import AlarmStateMachine
 from .assessment import RUNOUT, Assessment, Peak, Recommendation
@@ -184,6 +185,7 @@ class Monitor:
         except Exception as exc:  # last resort: bad input must not crash the node
             self._internal_error("on_probe_frame", exc)
 
+    @blas_limited
     def update(self, now_ns: int) -> Assessment:
         """Assess at ``now_ns`` (ns, the caller's clock). Never raises."""
         try:

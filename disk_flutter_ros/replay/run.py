@@ -26,6 +26,7 @@ import numpy as np
 from ..bag import BagError, BagReader
 from ..monitor import Assessment, Monitor, MonitorConfig
 from ..solver.flutter_map import FlutterMap
+from ..threads import blas_limited
 from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, STATE_LEVEL, State
 from .decimate import FIRST, MAX, MEAN, Decimator
 
@@ -272,6 +273,7 @@ def _stamp(msg: Any) -> int:
     return int(st.sec) * NS + int(st.nanosec)
 
 
+@blas_limited
 def replay(
     bags: Sequence[str | Path],
     fmap: FlutterMap,

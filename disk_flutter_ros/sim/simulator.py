@@ -51,6 +51,7 @@ import numpy.typing as npt
 from ..solver.eigen import rad_s_from_rpm
 from ..solver.model import DiskModel
 from ..solver.system import DiskSystem, assemble
+from ..threads import blas_limited
 from .config import SimConfig
 from .drive import Drive
 from .events import ProbeFrameData, SimEvent, SpeedSample
@@ -350,6 +351,7 @@ class Simulator:
         """start_ns + round(count / rate seconds), ns."""
         return self.config.start_ns + round(seconds_num * 1e9 / rate)
 
+    @blas_limited
     def run(self, profile: SpeedProfile | str) -> Generator[SimEvent, None, None]:
         """Simulate ``profile``; yield SpeedSample and ProbeFrameData events.
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError
+from ..threads import blas_limited
 from ..vocabulary import mode_key
 from .critical import (
     critical_speeds,
@@ -71,6 +72,7 @@ def rigid_body_warnings(system: DiskSystem) -> list[str]:
     ]
 
 
+@blas_limited
 def compute_map(
     model: DiskModel,
     options: SweepOptions | None = None,

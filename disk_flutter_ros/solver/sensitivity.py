@@ -27,6 +27,7 @@ import numpy.typing as npt
 import scipy.linalg
 
 from ..errors import ConfigError
+from ..threads import blas_limited
 from .basis import angular_factor
 from .system import DiskSystem
 
@@ -53,6 +54,7 @@ def _edge_matrix(system: DiskSystem, edge: str) -> npt.NDArray[np.float64]:
     raise ConfigError("edge", edge, f"must be one of {EDGES}")
 
 
+@blas_limited
 def edge_load_sensitivity(system: DiskSystem, omega: float) -> EdgeSensitivity:
     """Sensitivities of all eigenvalues at speed ``omega`` (rad/s) to both edge tractions."""
     A = system.state_matrix(omega)
