@@ -102,7 +102,9 @@ def main(argv: list[str] | None = None) -> None:
         f"reference load      : {len(PROBES)} probes x {FS:.0f} Hz, frames of {FRAME}, "
         f"update {UPDATE_HZ:g} Hz, spectrum {config.spectrum_rate_hz:g} Hz"
     )
-    print(f"CPU fraction used   : {cpu / args.seconds:.1%} of one core ({load / rate:.1%} by rate)")
+    frac = cpu / args.seconds
+    print(f"CPU fraction used   : {frac:.1%} of one core ({load / rate:.1%} by rate)")
+    print(f"goal < 10 % of one core: {'met' if frac < 0.10 else 'NOT met'}")
 
 
 if __name__ == "__main__":

@@ -184,13 +184,14 @@ def main() -> None:
         print("monitoring node over DDS (loopback), default disk")
         print(
             f"  reference load (4 probes x 20 kHz, 1000-sample frames): node CPU "
-            f"{100 * cpu:.1f} % of one core (goal < 10 %)"
+            f"{100 * cpu:.1f} % of one core (goal < 10 %: {'met' if cpu < 0.10 else 'NOT met'})"
         )
         if lat.size:
             print(
                 f"  probe frame entering the zone -> ERROR status: median {np.median(lat):.1f} ms,"
                 f" p99 {np.percentile(lat, 99):.1f} ms, max {lat.max():.1f} ms over {lat.size}"
-                f" trials (update period 100 ms; goal p99 < 100 ms); over 100 ms:"
+                f" trials (update period 100 ms; goal p99 < 100 ms:"
+                f" {'met' if np.percentile(lat, 99) < 100 else 'NOT met'}); over 100 ms:"
                 f" {int((lat > 100).sum())}; no ERROR within 3 s: {trials - lat.size}"
             )
         else:

@@ -220,8 +220,13 @@ def main(argv: list[str] | None = None) -> None:
     )
     for what, sec, note in rows:
         print(f"  {what:20s} {sec:6.2f} s = {sim_s / sec:6.1f}x real time{note}")
-    speed = sim_s / b["sim_bag_s"]
-    print(f"  goal >= 50x real time when writing a bag: {'met' if speed >= 50 else 'NOT met'}")
+    for label, sec in (
+        ("one core (prefetch off)", b["sim_bag_one_thread_s"]),
+        (f"{_cpus()} CPUs (prefetch on)", b["sim_bag_s"]),
+    ):
+        speed = sim_s / sec
+        verdict = "met" if speed >= 50 else "NOT met"
+        print(f"  goal >= 50x real time into a bag on {label}: {speed:.1f}x, {verdict}")
 
 
 def _cpus() -> int:
