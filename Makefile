@@ -19,8 +19,8 @@ install: $(STAMP) ros
 $(VENV)/bin/python:
 	$(PY) -m venv $(VENV)
 
-$(STAMP): pyproject.toml $(VENV)/bin/python
-	$(VPY) -m pip install -q -e '.[dev]'
+$(STAMP): pyproject.toml constraints.txt $(VENV)/bin/python
+	$(VPY) -m pip install -q -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
 .PHONY: ros

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 import time
 from collections.abc import Sequence
 from typing import Any, TextIO
 
-from .errors import DiskFlutterError
+from .errors import DiskFlutterError, MissingDependencyError
 from .threads import limit_process
 from .vocabulary import SCENARIO_NAMES
 
@@ -119,6 +120,10 @@ def _summary(fmap: Any, out: TextIO, seconds: float) -> None:
 def cmd_map(args: argparse.Namespace) -> int:
     from .solver.analysis import compute_map
 
+    if args.plot:
+        from .plots import require_matplotlib
+
+        require_matplotlib("map --plot")
     model = load_model(args, args.rpm_max)
     bar = ProgressBar(sys.stderr, sys.stderr.isatty() and not args.quiet, "flutter map")
     t0 = time.perf_counter()
@@ -503,7 +508,7 @@ def build_parser() -> argparse.ArgumentParser:
         "safe_speed, spectrum in the saw namespace, /diagnostics and /clock until "
         "SIGINT/SIGTERM or --duration.",
     )
-    from .ros.recorder import add_arguments as add_record_arguments
+    from .ros.record_args import add_arguments as add_record_arguments
 
     add_record_arguments(p)
     p.set_defaults(func=cmd_record, takes_ros_args=True)
@@ -530,6 +535,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _live_command(args: argparse.Namespace) -> str:
+    """The command as the user typed it, if it needs ROS 2; else ''."""
+    if args.command in ("monitor", "record", "dashboard", "demo"):
+        return str(args.command)
+    if args.command == "sim" and args.ros:
+        return "sim --ros"
+    if args.command == "replay" and args.republish:
+        return "replay --republish"
+    return ""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
@@ -538,6 +554,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.ros_args = extra
     try:
         limit_process()
+        live = _live_command(args)
+        if live:
+            from .ros.available import require_ros
+
+            require_ros(live)
+        if args.command == "dashboard" and importlib.util.find_spec("aiohttp") is None:
+            raise MissingDependencyError(
+                "dashboard needs aiohttp: pip install 'disk_flutter_ros[dashboard]'"
+            )
         return int(args.func(args))
     except DiskFlutterError as exc:
         sys.stderr.write(f"disk-flutter {args.command}: error: {exc}\n")

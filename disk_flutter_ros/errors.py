@@ -34,3 +34,11 @@ class MapError(DiskFlutterError, ValueError):
 
 class SolverError(DiskFlutterError, ArithmeticError):
     """The numerics failed (non-finite matrices, an eigen solve that did not converge)."""
+
+
+class MissingDependencyError(DiskFlutterError, ImportError):
+    """A command needs an optional dependency (an extra) that is not installed."""
+
+
+class RosUnavailableError(MissingDependencyError):
+    """A command needs ROS 2 (rclpy, the standard and the project's messages), not installed."""

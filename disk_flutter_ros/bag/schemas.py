@@ -2,7 +2,8 @@
 
 Where a type's .msg text comes from (first hit wins, no ament index at run time):
 
-1. ``disk_flutter_msgs``: the repository's ``msg_schemas/msg/`` (the source of truth);
+1. ``disk_flutter_msgs``: the package data ``disk_flutter_ros/msg/`` (in a checkout a link
+   to ``msg_schemas/msg/``, the source of truth; a wheel carries copies);
 2. any directory added with :func:`add_search_dir` for that package;
 3. ``sys.prefix/share/<pkg>/msg/<Type>.msg`` (the ROS wheels / the built project messages);
 4. the fallback copies of the few standard types the project uses (_builtin_msgs), so
@@ -31,8 +32,8 @@ from .errors import UnknownSchemaError
 from .msgdef import SEPARATOR, MsgSpec, full_name, parse_definition
 
 PROJECT_PACKAGE = "disk_flutter_msgs"
-#: The repository's message package (msg/*.msg), next to the Python package.
-REPO_MSG_DIR = Path(__file__).resolve().parents[2] / "msg_schemas" / "msg"
+#: The project's .msg files, shipped as package data (a link to msg_schemas/msg in a checkout).
+REPO_MSG_DIR = Path(__file__).resolve().parents[1] / "msg"
 
 _extra_dirs: dict[str, list[Path]] = {}
 

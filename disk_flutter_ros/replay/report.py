@@ -34,13 +34,17 @@ def _table(rows: list[dict[str, Any]], columns: list[str]) -> str:
 
 def write_report(result: ReplayResult, fmap: FlutterMap, folder: str | Path) -> Path:
     """Write ``index.html``, the PNG figures and ``replay.json``; returns the HTML path."""
-    from ..plots.replay import plot_campbell_overlay, plot_envelope, plot_timeline
+    from ..plots import INSTALL_HINT, matplotlib_available
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    plot_campbell_overlay(result, fmap, out / "campbell_overlay.png")
-    plot_timeline(result, out / "timeline.png")
-    plot_envelope(result, out / "envelope.png")
+    drawn = matplotlib_available()
+    if drawn:
+        from ..plots.replay import plot_campbell_overlay, plot_envelope, plot_timeline
+
+        plot_campbell_overlay(result, fmap, out / "campbell_overlay.png")
+        plot_timeline(result, out / "timeline.png")
+        plot_envelope(result, out / "envelope.png")
     (out / "replay.json").write_text(json.dumps(result.to_dict(), indent=1) + "\n")
     counts = [
         {"topic": t, "present": c["present"], "analysed": c["analysed"]}
@@ -52,6 +56,8 @@ def write_report(result: ReplayResult, fmap: FlutterMap, folder: str | Path) -> 
         "</figure>"
         for name, caption in FIGURES.items()
     )
+    if not drawn:
+        figures = f"<p>Figures left out: they need matplotlib ({e(INSTALL_HINT)}).</p>"
     errors = "".join(f"<li>{e(x)}</li>" for x in result.errors) or "<li>none</li>"
     page = f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">

@@ -53,6 +53,7 @@ from ..vocabulary import (
     STATUS_TOPIC,
 )
 from . import qos
+from .record_args import add_arguments
 from .types import message_class
 
 RECORDER_NODE_NAME = "bag_recorder"
@@ -221,21 +222,6 @@ class Recorder(Node):
 
 
 # -- command line --------------------------------------------------------------------------
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The ``record`` options (also used by ``python -m disk_flutter_ros.ros.recorder``)."""
-    p.add_argument("--out", required=True, metavar="BAG", help="x.mcap or a bag directory")
-    p.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="saw namespace (/saw1)")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
-    p.add_argument(
-        "--flush-interval",
-        type=float,
-        default=1.0,
-        metavar="S",
-        help="flush the chunk in progress every S s (a kill loses at most that)",
-    )
-    p.add_argument("--json", action="store_true", help="print the counts as one JSON line")
-
-
 def _parse(args: argparse.Namespace | Sequence[str] | None) -> argparse.Namespace:
     if isinstance(args, argparse.Namespace):
         return args
