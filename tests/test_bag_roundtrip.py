@@ -233,7 +233,7 @@ def test_rosbags_reads_our_bag_field_by_field(written, layout):
         got = [(c.topic, t, plain(r.deserialize(raw, c.msgtype))) for c, t, raw in r.messages()]
         # QoS profiles and (bag directory) type hashes recorded as rosbag2 does
         probes = conns[f"{SAW}/probes"].ext.offered_qos_profiles
-        assert probes[0].depth == 50 and probes[0].reliability.name == "BEST_EFFORT"
+        assert probes[0].depth == 50 and probes[0].reliability.name == "RELIABLE"
         status = conns[f"{SAW}/flutter_status"].ext.offered_qos_profiles
         assert status[0].durability.name == "TRANSIENT_LOCAL"
         if layout == "dir":
@@ -420,7 +420,16 @@ def test_window_skips_chunks_without_decompressing(written, monkeypatch):
 def test_default_qos_per_topic():
     assert qos.for_topic("/saw9/probes")["depth"] == 50
     assert qos.for_topic("/saw9/flutter_status")["durability"] == "transient_local"
-    assert qos.for_topic("/saw9/spindle_speed")["reliability"] == "best_effort"
+    # drivers offer reliable (REP 2003); the node subscribes best effort
+    assert qos.for_topic("/saw9/spindle_speed")["reliability"] == "reliable"
+    assert qos.for_topic("/saw9/probes")["reliability"] == "reliable"
+    assert (
+        qos.profile(*qos.TABLE[qos.subscribed_name("/saw9/spindle_speed")])["reliability"]
+        == "best_effort"
+    )
+    assert (
+        qos.profile(*qos.TABLE[qos.subscribed_name("/saw9/probes")])["reliability"] == "best_effort"
+    )
     assert qos.for_topic("/diagnostics")["reliability"] == "reliable"
     assert qos.for_topic("/clock")["depth"] == 1
     assert qos.for_topic("/other")["reliability"] == "reliable"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 from rosproc import Listener, monitor_args, processes, ros_env
 
 DOMAIN = 66
@@ -89,3 +91,43 @@ def test_sim_faster_than_real_time_with_clock_and_use_sim_time(tmp_path):
             assert seen.index("APPROACHING") < seen.index("FLUTTER"), story
     finally:
         listener.close()
+
+
+def test_default_and_sensor_qos_subscribers_both_receive_the_simulated_saw(tmp_path):
+    """REP 2003: the simulated saw is a sensor driver and publishes reliable, so a plain
+    subscriber with rclpy's default (reliable) QoS and one with sensor-data QoS (best
+    effort) both get its speed and probe frames."""
+    from disk_flutter_msgs.msg import ProbeFrame, SpindleSpeed
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+
+    domain = DOMAIN + 2
+    env = ros_env(domain, tmp_path / "log")
+    plain, sensor = Listener(domain, "plain_listener"), Listener(domain, "sensor_listener")
+    topics = {"/saw3/spindle_speed": SpindleSpeed, "/saw3/probes": ProbeFrame}
+    for topic, typ in topics.items():
+        plain.subscribe(typ, topic, QoSProfile(depth=10))
+        sensor.subscribe(typ, topic, qos_profile_sensor_data)
+    try:
+        with processes() as start:
+            sim = start(
+                [
+                    *("-m", "disk_flutter_ros.cli", "sim", "--ros", "--namespace", "/saw3"),
+                    *("--profile", "hold 1000 3s", "--probes", "1", "--speedup", "2"),
+                    *("--wait-for-subscribers", "2"),
+                ],
+                env,
+                tmp_path / "sim.log",
+            )
+            deadline = time.monotonic() + 60
+            while sim.poll() is None and time.monotonic() < deadline:
+                plain.spin_until(lambda: False, 0.05)
+                sensor.spin_until(lambda: False, 0.05)
+            assert sim.returncode == 0, (tmp_path / "sim.log").read_text()[-2000:]
+            for listener in (plain, sensor):
+                listener.spin_until(lambda: False, 0.5)
+        for listener in (plain, sensor):
+            got = {t: len(listener.received.get(t, [])) for t in topics}
+            assert got["/saw3/spindle_speed"] > 20 and got["/saw3/probes"] > 5, got
+    finally:
+        plain.close()
+        sensor.close()

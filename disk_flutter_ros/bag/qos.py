@@ -61,10 +61,13 @@ PROBE_INPUT_HOLD_S = 0.625
 
 #: The table: name -> (reliability, durability, depth); history keep_last throughout.
 TABLE: dict[str, tuple[str, str, int]] = {
-    # rclpy's sensor-data profile (speed, Float64 speed, spectrum).
+    # rclpy's sensor-data profile: how the node subscribes to the speed, and offers the
+    # spectrum (processed data for plotting).
     "SENSOR": ("best_effort", "volatile", 5),
-    # Probe frames as the publishers offer them (sensor data, deeper queue).
-    "PROBES": ("best_effort", "volatile", 50),
+    # Probe frames as the drivers (the simulated saw, the republisher) offer them: reliable
+    # as REP 2003 asks of sensor drivers (a default-QoS subscriber and a sensor-data one both
+    # match), with a deeper queue.
+    "PROBES": ("reliable", "volatile", 50),
     # The node's probe input queue (subscription only): 500 frames, 0.625 s of the 10x
     # burst, 6 s at the reference load (80 frames/s); about 2 MB of 1000-sample frames.
     "PROBE_INPUT": ("best_effort", "volatile", round(BURST_FRAMES_PER_S * PROBE_INPUT_HOLD_S)),
@@ -74,7 +77,7 @@ TABLE: dict[str, tuple[str, str, int]] = {
     "DIAGNOSTICS": ("reliable", "volatile", 10),
     # /clock.
     "CLOCK": ("best_effort", "volatile", 1),
-    # rclpy's default publisher profile (anything else).
+    # rclpy's default publisher profile: the drivers' speed (REP 2003), anything else.
     "DEFAULT": ("reliable", "volatile", 10),
 }
 
@@ -87,9 +90,11 @@ CLOCK = profile(*TABLE["CLOCK"])
 DEFAULT = profile(*TABLE["DEFAULT"])
 
 #: Topic (last name, or absolute for the global topics) -> the profile offered on it.
+#: Sensor drivers offer reliable (REP 2003); the node subscribes best effort (SUBSCRIBED),
+#: which matches both reliable and best-effort publishers.
 OFFERED: dict[str, str] = {
-    SPEED_TOPIC: "SENSOR",
-    SPEED_RPM_TOPIC: "SENSOR",
+    SPEED_TOPIC: "DEFAULT",
+    SPEED_RPM_TOPIC: "DEFAULT",
     SPECTRUM_TOPIC: "SENSOR",
     PROBE_TOPIC: "PROBES",
     STATUS_TOPIC: "LATCHED",
@@ -97,8 +102,14 @@ OFFERED: dict[str, str] = {
     DIAGNOSTICS_TOPIC: "DIAGNOSTICS",
     CLOCK_TOPIC: "CLOCK",
 }
-#: Topics whose subscribers (the node, the recorder) want a deeper queue than offered.
-SUBSCRIBED: dict[str, str] = {**OFFERED, PROBE_TOPIC: "PROBE_INPUT"}
+#: How the project subscribes: sensor data best effort (REP 2003: sensor-data QoS on the
+#: subscription side), the probe frames into a deeper queue than offered.
+SUBSCRIBED: dict[str, str] = {
+    **OFFERED,
+    SPEED_TOPIC: "SENSOR",
+    SPEED_RPM_TOPIC: "SENSOR",
+    PROBE_TOPIC: "PROBE_INPUT",
+}
 
 
 def _name(topic: str, table: Mapping[str, str]) -> str:

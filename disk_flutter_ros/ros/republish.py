@@ -11,11 +11,10 @@ from rclpy.executors import ExternalShutdownException
 from rosgraph_msgs.msg import Clock
 
 from ..bag import BagReader, summary
-from ..vocabulary import CLOCK_TOPIC, PROBE_TOPIC, SPEED_TOPIC
+from ..vocabulary import CLOCK_TOPIC
 from . import convert, pacing, qos
 from .types import message_class
 
-_QOS = {SPEED_TOPIC: qos.SENSOR, PROBE_TOPIC: qos.PROBES}
 #: How long to wait for subscribers to match before playing (s).
 DISCOVERY_WAIT_S = 3.0
 
@@ -30,7 +29,10 @@ def republish(
     ``speedup`` x real time, with /clock = log time. Returns the counts per topic.
 
     Publishers are created up front and given up to ``DISCOVERY_WAIT_S`` to match their
-    subscribers, so the first seconds of the bag are not lost to discovery."""
+    subscribers, so the first seconds of the bag are not lost to discovery. Each topic is
+    offered with the project's profile for it (``qos.offered``): speed and probes reliable,
+    as a sensor driver (REP 2003), the status latched, /diagnostics as diagnostic_updater.
+    """
     rclpy.init(args=["disk-flutter-republish", *ros_args])
     node = rclpy.create_node("bag_republisher")
     clock = node.create_publisher(Clock, CLOCK_TOPIC, qos.CLOCK)
@@ -39,8 +41,9 @@ def republish(
     for path in bags:
         for topic, info in summary(path).topics.items():
             if (topics is None or topic in topics) and topic not in pubs:
-                profile = _QOS.get(topic.rsplit("/", 1)[-1], qos.LATCHED)
-                pubs[topic] = node.create_publisher(message_class(info.type_name), topic, profile)
+                pubs[topic] = node.create_publisher(
+                    message_class(info.type_name), topic, qos.offered(topic)
+                )
     pacing.wait_for_subscribers([clock, *pubs.values()], 1, DISCOVERY_WAIT_S)
     try:
         wall0 = time.monotonic()
@@ -55,8 +58,9 @@ def republish(
                     return counts
                 pub = pubs.get(raw.topic)
                 if pub is None:
-                    profile = _QOS.get(raw.topic.rsplit("/", 1)[-1], qos.LATCHED)
-                    pub = node.create_publisher(message_class(raw.type_name), raw.topic, profile)
+                    pub = node.create_publisher(
+                        message_class(raw.type_name), raw.topic, qos.offered(raw.topic)
+                    )
                     pubs[raw.topic] = pub
                 clock.publish(Clock(clock=convert.to_time(raw.log_time_ns)))
                 pub.publish(raw.data)  # type: ignore[attr-defined]

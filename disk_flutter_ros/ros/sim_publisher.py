@@ -43,8 +43,9 @@ def publish_live(
     """
     rclpy.init(args=["disk-flutter-sim", *(ros_args or [])])
     node = rclpy.create_node(SIM_NODE_NAME, namespace=namespace)
-    pub_speed = node.create_publisher(SpindleSpeed, SPEED_TOPIC, qos.SENSOR)
-    pub_probe = node.create_publisher(ProbeFrame, PROBE_TOPIC, qos.PROBES)
+    # a sensor driver: reliable offers (REP 2003), from the one table
+    pub_speed = node.create_publisher(SpindleSpeed, SPEED_TOPIC, qos.offered(SPEED_TOPIC))
+    pub_probe = node.create_publisher(ProbeFrame, PROBE_TOPIC, qos.offered(PROBE_TOPIC))
     pub_clock = node.create_publisher(Clock, CLOCK_TOPIC, qos.CLOCK)
     counts = {SPEED_TOPIC: 0, PROBE_TOPIC: 0, CLOCK_TOPIC: 0}
     shift_ns = 0
