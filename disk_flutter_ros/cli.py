@@ -63,10 +63,28 @@ def _add_disk_flags(p: argparse.ArgumentParser) -> None:
         metavar="R_M,ANGLE_DEG,STIFFNESS_N_M",
         help="a point guide (repeatable; replaces the file's guides)",
     )
+    g.add_argument(
+        "--temperature-rise-k",
+        metavar="R_M:RISE_K,...",
+        help="radial temperature rise profile, piecewise linear (replaces the file's [thermal])",
+    )
+    g.add_argument(
+        "--tension-band",
+        action="append",
+        default=None,
+        metavar="R_M,WIDTH_M,EIGENSTRAIN",
+        help="a roll-tensioned band (repeatable; replaces the file's [[tensioning]])",
+    )
 
 
 def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> Any:
-    from .solver.diskfile import Overrides, parse_guide, read_disk_data
+    from .solver.diskfile import (
+        Overrides,
+        parse_guide,
+        parse_temperature_rise,
+        parse_tension_band,
+        read_disk_data,
+    )
     from .solver.model import DiskModel
 
     over = Overrides(
@@ -78,6 +96,10 @@ def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> 
         density_kg_m3=args.density_kg_m3,
         no_guides=args.no_guides,
         guides=tuple(parse_guide(g) for g in (args.guide or [])),
+        temperature_rise=(
+            parse_temperature_rise(args.temperature_rise_k) if args.temperature_rise_k else ()
+        ),
+        tension_bands=tuple(parse_tension_band(b) for b in (args.tension_band or [])),
         max_speed_rpm=max_speed_rpm,
     )
     return DiskModel.from_dict(over.apply(read_disk_data(args.disk)))

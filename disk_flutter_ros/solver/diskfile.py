@@ -63,6 +63,10 @@ class Overrides:
     no_guides: bool = False
     guides: tuple[tuple[float, float, float], ...] = ()
     max_speed_rpm: float | None = None
+    #: (radius m, temperature rise K) points of --temperature-rise-k (replace the file's)
+    temperature_rise: tuple[tuple[float, float], ...] = ()
+    #: (radius m, width m, eigenstrain) of each --tension-band (replace the file's bands)
+    tension_bands: tuple[tuple[float, float, float], ...] = ()
 
     def apply(self, data: dict[str, Any]) -> dict[str, Any]:
         out = copy.deepcopy(data)
@@ -81,6 +85,14 @@ class Overrides:
             out["guides"] = [
                 {"radius_m": r, "angle_deg": a, "stiffness_n_m": k} for r, a, k in self.guides
             ]
+        if self.temperature_rise:  # keeps the file's expansion coefficient, if any
+            thermal = out.setdefault("thermal", {})
+            thermal["radii_m"] = [r for r, _ in self.temperature_rise]
+            thermal["temperature_rise_k"] = [t for _, t in self.temperature_rise]
+        if self.tension_bands:
+            out["tensioning"] = [
+                {"radius_m": r, "width_m": w, "eigenstrain": e} for r, w, e in self.tension_bands
+            ]
         return out
 
 
@@ -94,3 +106,31 @@ def parse_guide(text: str) -> tuple[float, float, float]:
     except ValueError as exc:
         raise ConfigError("--guide", text, "expected three numbers") from exc
     return r, a, k
+
+
+def parse_temperature_rise(text: str) -> tuple[tuple[float, float], ...]:
+    """Parse ``R:T,R:T,...`` (the ``--temperature-rise-k`` flag: radius m, rise K)."""
+    points = []
+    for part in text.split(","):
+        r, sep, t = part.partition(":")
+        try:
+            if not sep:
+                raise ValueError(part)
+            points.append((float(r), float(t)))
+        except ValueError as exc:
+            raise ConfigError(
+                "--temperature-rise-k", text, "expected R_M:RISE_K,R_M:RISE_K,... (numbers)"
+            ) from exc
+    return tuple(points)
+
+
+def parse_tension_band(text: str) -> tuple[float, float, float]:
+    """Parse ``R_M,WIDTH_M,EIGENSTRAIN`` (the ``--tension-band`` flag)."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 3:
+            raise ValueError(text)
+        r, w, e = (float(p) for p in parts)
+    except ValueError as exc:
+        raise ConfigError("--tension-band", text, "expected R_M,WIDTH_M,EIGENSTRAIN") from exc
+    return r, w, e

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from ..errors import ConfigError
+from .prestress import TensioningBand, Thermal, bands_from_list, thermal_from_dict
 
 
 def _number(path: str, value: object) -> float:
@@ -217,6 +218,9 @@ class DiskModel:
     damping: Damping = field(default_factory=Damping)
     discretisation: Discretisation = field(default_factory=Discretisation)
     name: str = "disk"
+    #: Residual and thermal in-plane eigenstrains (see :mod:`.prestress`); none by default.
+    thermal: Thermal | None = None
+    tensioning: tuple[TensioningBand, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.guides, tuple):
@@ -234,6 +238,25 @@ class DiskModel:
             )
         if not isinstance(self.name, str):
             raise ConfigError("name", self.name, "must be a string")
+        if self.thermal is not None:
+            if not isinstance(self.thermal, Thermal):
+                raise ConfigError("thermal", self.thermal, "must be a Thermal")
+            r = self.thermal.radii_m
+            _check(
+                "thermal.radii_m",
+                list(r),
+                a <= r[0] and r[-1] <= b,
+                f"must lie on the plate, between {a} and {b} m",
+            )
+        if not isinstance(self.tensioning, tuple):
+            raise ConfigError("tensioning", self.tensioning, "must be a tuple of TensioningBand")
+        for i, band in enumerate(self.tensioning):
+            _check(
+                f"tensioning[{i}].radius_m",
+                band.radius_m,
+                a <= band.radius_m - band.width_m / 2 and band.radius_m + band.width_m / 2 <= b,
+                f"the band must lie on the plate, between {a} and {b} m",
+            )
 
     # -- derived quantities -------------------------------------------------------------
     @property
@@ -263,7 +286,17 @@ class DiskModel:
             "damping": flat(self.damping),
             "discretisation": flat(self.discretisation),
             "speed": flat(self.speed),
-        }
+        } | self._prestress_dict()
+
+    def _prestress_dict(self) -> dict[str, Any]:
+        """The eigenstrain sections, only when present (a nominal disk's dict, and so its
+        map hash, is what it was before they existed)."""
+        out: dict[str, Any] = {}
+        if self.thermal is not None:
+            out["thermal"] = self.thermal.to_dict()
+        if self.tensioning:
+            out["tensioning"] = [band.to_dict() for band in self.tensioning]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> DiskModel:
@@ -271,7 +304,7 @@ class DiskModel:
         if not isinstance(data, Mapping):
             raise ConfigError("disk", data, "must be a table")
         known = {"name", "geometry", "material", "guides", "edge_loads", "damping"}
-        known |= {"discretisation", "speed"}
+        known |= {"discretisation", "speed", "thermal", "tensioning"}
         for key in data:
             if key not in known:
                 raise ConfigError(key, data[key], f"unknown section (known: {sorted(known)})")
@@ -311,5 +344,7 @@ class DiskModel:
             speed=speed,
             guides=guides,
             name=data.get("name", "disk"),
+            thermal=thermal_from_dict(data["thermal"]) if "thermal" in data else None,
+            tensioning=bands_from_list(data.get("tensioning", [])),
             **extra,
         )

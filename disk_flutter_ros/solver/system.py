@@ -9,9 +9,10 @@ mass-normalised free-free modes of :mod:`.basis`, the equation of motion
 becomes  q'' + (G(Omega) + C(Omega)) q' + K(Omega) q = 0  with (M = I):
 
 - G = 2 Omega T, with T the theta-derivative operator (skew: T[c,s] = n, T[s,c] = -n);
-- K = Lambda + K_edge + Omega^2 (K_cent - n^2 I) + K_guides + Omega C_modal T, where
-  Lambda = diag(omega_ns^2) of the free-free plate, K_cent the centrifugal membrane
-  stiffness per (rad/s)^2, K_edge the edge-load membrane stiffness;
+- K = Lambda + K_edge + K_pre + Omega^2 (K_cent - n^2 I) + K_guides + Omega C_modal T,
+  where Lambda = diag(omega_ns^2) of the free-free plate, K_cent the centrifugal membrane
+  stiffness per (rad/s)^2, K_edge the edge-load membrane stiffness, K_pre that of the
+  thermal and tensioning eigenstrain stresses (:mod:`.prestress`);
 - C = C_modal + C_guides. C_modal = diag(2 zeta omega_ns) acts on the rotating-frame
   velocity w_t + Omega w_theta (structural damping turns with the disk), which is where
   the circulatory term Omega C_modal T comes from.
@@ -25,8 +26,9 @@ import numpy as np
 import numpy.typing as npt
 from numpy.polynomial import legendre
 
-from .basis import PlateBasis, build_basis, membrane_stiffness
+from .basis import PlateBasis, angular_factor, build_basis, membrane_stiffness
 from .model import DiskModel, Guide
+from .prestress import eigenstrain_stress, knots
 from .stress import centrifugal_stress, edge_load_stress
 
 FloatArray = npt.NDArray[np.float64]
@@ -72,6 +74,7 @@ class DiskSystem:
     k_centrifugal: FloatArray  # per (rad/s)^2, includes nothing of -n^2
     k_edge_inner: FloatArray  # per Pa of inner traction
     k_edge_outer: FloatArray  # per Pa of outer traction
+    k_prestress: FloatArray  # thermal + tensioning eigenstrain stresses (zero if none)
     n_squared: FloatArray  # diag(n^2)
     theta_derivative: FloatArray  # T
     c_modal: FloatArray
@@ -89,7 +92,8 @@ class DiskSystem:
 
     def conservative_stiffness(self, omega: float, guided: bool = True) -> FloatArray:
         """Symmetric K_eff(Omega): plate + stresses - Omega^2 n^2 + (guides)."""
-        K = self.k_plate + self.k_edge + omega**2 * (self.k_centrifugal - self.n_squared)
+        K = self.k_plate + self.k_edge + self.k_prestress
+        K = K + omega**2 * (self.k_centrifugal - self.n_squared)
         return K + self.k_guides if guided else K
 
     def stiffness(self, omega: float) -> FloatArray:
@@ -156,6 +160,36 @@ def _guide_matrices(sysm: DiskSystem) -> tuple[FloatArray, FloatArray]:
     return K, C
 
 
+#: Gauss points per segment between the eigenstrain's knots.
+PRESTRESS_POINTS_PER_SEGMENT = 16
+
+
+def _prestress_stiffness(basis: PlateBasis, model: DiskModel, n: int) -> FloatArray:
+    """Membrane stiffness of the eigenstrain stresses for nodal number n, integrated by
+    Gauss segment by segment between the knots (band edges, temperature radii).
+
+    The stresses jump at a band's edges; one Gauss rule over the whole annulus would not
+    see the jumps and, for example, give the rigid tilt a spurious stiffness (about 1e-4 of
+    the flexible modes' on the default disk with one band); within a segment they are
+    smooth and the rule is exact to round-off.
+    """
+    g = model.geometry
+    a, b, h = g.inner_radius_m, g.outer_radius_m, g.thickness_m
+    k = knots(a, b, model.thermal, model.tensioning)
+    x, wx = legendre.leggauss(PRESTRESS_POINTS_PER_SEGMENT)
+    lo, hi = k[:-1, None], k[1:, None]
+    r = (0.5 * (hi - lo) * x + 0.5 * (hi + lo)).ravel()
+    w = (0.5 * (hi - lo) * wx).ravel() * r  # int f(r) r dr
+    sr, st = eigenstrain_stress(
+        r, a, b, model.material.youngs_modulus_pa, model.thermal, model.tensioning
+    )
+    R = basis.shape(n, r)
+    R1 = basis.shape(n, r, 1)
+    c = h * angular_factor(n)
+    K = (R1 * (c * w * sr)[:, None]).T @ R1 + (R * (c * w * st * n * n / r**2)[:, None]).T @ R
+    return 0.5 * (K + K.T)
+
+
 def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
     """Assemble every modal matrix of ``model``."""
     basis = basis if basis is not None else build_basis(model)
@@ -168,18 +202,21 @@ def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
     sc = centrifugal_stress(r, a, b, mat.poisson_ratio, mat.density_kg_m3, 1.0)
     si = edge_load_stress(r, a, b, 1.0, 0.0)
     so = edge_load_stress(r, a, b, 0.0, 1.0)
+    has_prestress = model.thermal is not None or bool(model.tensioning)
 
     omega2 = np.empty(m)
-    blocks: dict[str, FloatArray] = {k: np.zeros((m, m)) for k in ("cent", "inner", "outer")}
+    keys = ("cent", "inner", "outer", "pre")
+    blocks: dict[str, FloatArray] = {k: np.zeros((m, m)) for k in keys}
     T = np.zeros((m, m))
     for n in range(N + 1):
         kc = membrane_stiffness(basis, n, *sc)
         ki = membrane_stiffness(basis, n, *si)
         ko = membrane_stiffness(basis, n, *so)
+        kp = _prestress_stiffness(basis, model, n) if has_prestress else np.zeros_like(ko)
         for kind in (0,) if n == 0 else (0, 1):
             idx = np.flatnonzero((dofs.n == n) & (dofs.kind == kind))
             omega2[idx] = basis.modes[n].omega2
-            for key, mat_n in (("cent", kc), ("inner", ki), ("outer", ko)):
+            for key, mat_n in (("cent", kc), ("inner", ki), ("outer", ko), ("pre", kp)):
                 blocks[key][np.ix_(idx, idx)] = mat_n
         if n > 0:
             ic = np.flatnonzero((dofs.n == n) & (dofs.kind == 0))
@@ -196,6 +233,7 @@ def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
         k_centrifugal=blocks["cent"],
         k_edge_inner=blocks["inner"],
         k_edge_outer=blocks["outer"],
+        k_prestress=blocks["pre"],
         n_squared=np.diag(dofs.n.astype(float) ** 2),
         theta_derivative=T,
         c_modal=np.diag(2.0 * zeta * np.sqrt(omega2)),
