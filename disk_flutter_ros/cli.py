@@ -295,7 +295,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
         from .sim import default_probes
 
         probes = default_probes(model)[: max(args.probes, 1)]
-    sim = Simulator(model, probes=probes, config=config, seed=args.seed)
+    physics = model
+    if args.true_disk:
+        from .solver.diskfile import load_disk
+
+        physics = load_disk(args.true_disk)
+    sim = Simulator(physics, probes=probes, config=config, seed=args.seed)
     name = scenario.name if scenario is not None else "profile"
     sys.stderr.write(
         f"disk-flutter sim: {name}: {profile.to_text()} ({profile.duration_s:.1f} s)\n"
@@ -322,6 +327,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
                 if scenario is not None
                 else {"profile": profile.to_text()}
             )
+            if physics is not model:  # the saw differs from the model: only the truth says so
+                truth = {**truth, "true_disk_model": physics.to_dict()}
             return run_metadata(model, name, config, args.seed, truth)
 
         t0 = time.perf_counter()
@@ -460,6 +467,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sim", help="the simulated saw: live on ROS topics or into a bag")
     _add_disk_flags(p)
+    p.add_argument(
+        "--true-disk",
+        metavar="FILE",
+        help="simulate this saw (disk file) instead of the model: the bag's disk model, the "
+        "map and the scenario stay the model's; the truth goes into the ground truth only",
+    )
     p.add_argument("--map", metavar="MAP_JSON", help="flutter map of the disk (else computed)")
     src = p.add_mutually_exclusive_group()
     src.add_argument(
