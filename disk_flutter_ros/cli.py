@@ -413,6 +413,58 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 1 if result.errors else 0
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Fit model parameters to the peaks measured in the bags (see solver/calibration)."""
+    import tomli_w
+
+    from .errors import ConfigError
+    from .replay.peaks import bag_peaks
+    from .solver.analysis import compute_map
+    from .solver.calibration import calibrate
+
+    out_path = None
+    if args.out:
+        from pathlib import Path
+
+        out_path = Path(args.out)
+        if out_path.exists() and not args.force:
+            raise ConfigError("--out", args.out, "exists already: use --force to replace it")
+        if not out_path.parent.is_dir():
+            raise ConfigError("--out", args.out, "its folder does not exist")
+    model = load_model(args)
+    fmap = compute_map(model)
+    observations, result = bag_peaks(args.bags, fmap)
+    names = [n.strip() for n in args.fit.split(",") if n.strip()]
+    cal = calibrate(model, observations, names, resolution_hz=args.resolution_hz)
+    calibrated = compute_map(cal.model, max_rpm=fmap.max_rpm)
+    d = cal.to_dict()
+    d["zones"] = [z.to_dict() for z in calibrated.flutter_zones]
+    d["nominal_zones"] = [z.to_dict() for z in fmap.flutter_zones]
+    warnings = [*cal.warnings, *calibrated.warnings, *result.errors]
+    d["warnings"] = warnings
+    d["peaks_measured"] = len(observations)
+    if out_path is not None:
+        out_path.write_text(tomli_w.dumps(cal.model.to_dict()))
+    if args.json:
+        json.dump(d, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
+    sys.stdout.write(
+        f"calibrated from {cal.peaks_used} lines ({len(observations)} peaks measured, "
+        f"{cal.peaks_rejected} lines unexplained), residual {cal.residual_hz_rms:.2f} Hz rms\n"
+    )
+    for name, e in cal.estimates.items():
+        sys.stdout.write(f"  {name:24s} {e.value:12.6g} +- {e.std:.3g}  (model: {e.nominal:g})\n")
+    for label, zones in (("nominal", fmap.flutter_zones), ("calibrated", calibrated.flutter_zones)):
+        text = ", ".join(f"{z.start_rpm:.0f}-{z.end_rpm:.0f}" for z in zones) or "none"
+        sys.stdout.write(f"  flutter zones, {label}: {text} rpm\n")
+    for w in warnings:
+        sys.stdout.write(f"  warning: {w}\n")
+    if out_path is not None:
+        sys.stdout.write(f"calibrated disk written to {out_path}\n")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -454,6 +506,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_map)
+
+    p = sub.add_parser("calibrate", help="fit the disk model to the peaks measured in bags")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="bags of steady running")
+    _add_disk_flags(p)
+    p.add_argument(
+        "--fit",
+        required=True,
+        metavar="NAME[,NAME...]",
+        help="rim_temperature_rise_k, tensioning_eigenstrain, youngs_modulus_pa, thickness_m",
+    )
+    p.add_argument(
+        "--resolution-hz",
+        type=float,
+        default=0.5,
+        metavar="HZ",
+        help="frequency resolution of the measured peaks (default 0.5)",
+    )
+    p.add_argument("--out", metavar="DISK_TOML", help="write the calibrated disk file")
+    p.add_argument("--force", action="store_true", help="replace --out if it exists")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("info", help="versions and the BLAS thread pools this process uses")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")

@@ -16,7 +16,7 @@ kept.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -280,8 +280,10 @@ def replay(
     config: MonitorConfig | None = None,
     update_period_s: float = 0.1,
     map_source: str = "",
+    observer: Callable[[Assessment], None] | None = None,
 ) -> ReplayResult:
-    """Replay ``bags`` (in order) through a Monitor on ``fmap``."""
+    """Replay ``bags`` (in order) through a Monitor on ``fmap``; ``observer`` (if given)
+    sees every Assessment as it is made (e.g. the calibration's peak collector)."""
     monitor = Monitor(fmap, config)
     result = ReplayResult(bags=[str(b) for b in bags], map_source=map_source)
     period = round(update_period_s * NS)
@@ -306,7 +308,10 @@ def replay(
                 if log_ns >= next_update:
                     assert collector is not None
                     while log_ns >= next_update:
-                        collector.add(update(next_update))
+                        assessment = update(next_update)
+                        collector.add(assessment)
+                        if observer is not None:
+                            observer(assessment)
                         next_update += period
                 t_last = log_ns
                 name = kinds.get(topic)
