@@ -65,6 +65,16 @@ STATE_LEVEL: dict[State, Level] = {
     State.STALE: Level.STALE,
 }
 
+#: Hex digits of the disk model's SHA-256 that identify a flutter map (status, /diagnostics,
+#: dashboard, replay --map).
+MAP_ID_DIGITS = 16
+
+
+def map_id(model_sha256: str) -> str:
+    """The short identity of a map from its model's SHA-256 (hex)."""
+    return model_sha256[:MAP_ID_DIGITS]
+
+
 #: The simulator's named scenarios (the keys of disk_flutter_ros.sim.scenarios.SCENARIOS,
 #: in this order: a test checks it), for command lines that must not import the simulator.
 SCENARIO_NAMES = (
@@ -74,6 +84,7 @@ SCENARIO_NAMES = (
     "sensor-fault",
     "critical-pass",
     "cutting",
+    "saturating-flutter",
 )
 
 # -- ROS names (relative topics live in the saw's namespace) ---------------------------------

@@ -55,7 +55,7 @@ def test_assessment_and_recommendation_fields():
     } <= names  # fmt: skip
     assert [f.name for f in dataclasses.fields(Recommendation)] == [
         "recommended_rpm", "window_start_rpm", "window_end_rpm", "margin_rpm", "direction",
-        "stop_recommended", "reason",
+        "stop_recommended", "reason", "crossing",
     ]  # fmt: skip
 
 

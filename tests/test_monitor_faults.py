@@ -189,8 +189,11 @@ def test_a_stamp_far_in_the_future_is_refused_and_does_not_lock_the_stream_out()
         a = mon.update(f.t_ns)
         assert a.state is State.SENSOR_FAULT
         name = "probe p1" if source == "probe" else "speed"
-        text = f"{name}: data stamped 3600.0 s ahead of the clock: refused"
-        assert text in a.faults, a.faults
+        text = f"{name}: data stamped 3600.0 s ahead of the clock: refused; "
+        assert any(x.startswith(text) for x in a.faults), a.faults
+        # It names the clock disagreement and the setting that removes it.
+        assert any("clock and the data's stamps disagree" in x for x in a.faults)
+        assert any("use_sim_time:=true" in x for x in a.faults)
         # The good data that follows is taken: no out-of-order lock-out, OK again.
         out = f.run(4.0)
         assert not any("out-of-order" in x for x in out[-1].faults)

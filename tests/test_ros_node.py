@@ -82,10 +82,14 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
             kv = {v.key: v.value for v in err.status[0].values}
             safe = float(kv["safe_speed_rpm"])
             assert not zone.start_rpm <= safe <= zone.end_rpm
+            # The identity of the node's map, in /diagnostics and in the status.
+            expected_id = default_map.model_sha256[:16]
+            assert kv["map_id"] == expected_id
             flutter_msg = next(m for _, m in status if m.state == "FLUTTER")
             assert flutter_msg.saw_id == "saw7"
             assert abs(flutter_msg.dominant_freq_hz - zone.frequency_hz) < 1.0, flutter_msg
             assert flutter_msg.growth_rate_1_s > 0
+            assert flutter_msg.map_id == expected_id
             safe_msgs = listener.received[f"{NS}/safe_speed"]
             assert safe_msgs, "no safe-speed recommendation"
             last = safe_msgs[-1][1]
@@ -109,6 +113,10 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
             assert t_stale - t_stop < 1.0 + 1.0  # timeout 1 s + one update + transport
             assert node.poll() is None, "the node must keep running"
         assert node.returncode == 0, (tmp_path / "node.log").read_text()
+        # State changes are logged at their level: FLUTTER at ERROR, APPROACHING at WARN.
+        log = (tmp_path / "node.log").read_text()
+        assert any(ln.startswith("[ERROR]") and "FLUTTER" in ln for ln in log.splitlines()), log
+        assert any(ln.startswith("[WARN]") and "APPROACHING" in ln for ln in log.splitlines()), log
     finally:
         listener.close()
 

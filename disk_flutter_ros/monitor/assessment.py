@@ -87,6 +87,9 @@ class Recommendation:
         True when no stable window lies inside the operating limits.
     reason : str
         Why, in plain words (names the zone or critical speed concerned).
+    crossing : str
+        What lies between the current and the recommended speed (zones, critical
+        speeds) and how to get past it, in plain words; ``""`` when the way is clear.
     """
 
     recommended_rpm: float
@@ -96,6 +99,7 @@ class Recommendation:
     direction: int
     stop_recommended: bool
     reason: str
+    crossing: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return _plain(self)

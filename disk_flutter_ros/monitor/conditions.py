@@ -8,9 +8,10 @@
 - LOCKED_IN: see :mod:`~disk_flutter_ros.monitor.lockin`.
 - FLUTTER: inside a zone with its component (on an unstable line or at the zone's
   frequency) present and growing at ``growth_threshold_1_s`` or more; or any non-runout
-  component at ``flutter_amplitude_m``. Kept while within ``hysteresis_rpm`` of the zone
-  with the component present (growing or not), or the amplitude above the threshold
-  times ``1 - amplitude_hysteresis_ratio``.
+  component at ``flutter_amplitude_m``; or a probe saturated by the vibration (the
+  amplitude is beyond the probe's range, see the monitor). Kept while within
+  ``hysteresis_rpm`` of the zone with the component present (growing or not), or the
+  amplitude above the threshold times ``1 - amplitude_hysteresis_ratio``, or saturated.
 - RESONANCE: within ``critical_margin_rpm`` of a critical speed with a component at
   ``resonance_amplitude_m``; kept with margin + hysteresis and the relaxed amplitude.
 - APPROACHING: within ``approach_margin_rpm`` of a zone (or inside it), within
@@ -47,6 +48,8 @@ class Observed:
     lockin: LockIn
     faults: bool
     stale: bool
+    #: A probe saturated by the vibration (amplitude beyond its range, not a sensor fault).
+    beyond_range: bool = False
 
 
 def heading_into(
@@ -93,8 +96,10 @@ def alarm_conditions(obs: Observed, fmap: FlutterMap, cfg: MonitorConfig) -> dic
         State.STALE: Condition(obs.stale, obs.stale),
         State.LOCKED_IN: Condition(obs.lockin.entry, obs.lockin.hold),
         State.FLUTTER: Condition(
-            (obs.in_zone and growing) or amp >= cfg.flutter_amplitude_m,
-            (dist <= hyst and comp is not None) or amp >= cfg.flutter_amplitude_m * keep,
+            (obs.in_zone and growing) or amp >= cfg.flutter_amplitude_m or obs.beyond_range,
+            (dist <= hyst and comp is not None)
+            or amp >= cfg.flutter_amplitude_m * keep
+            or obs.beyond_range,
         ),
         State.RESONANCE: Condition(
             crit <= cfg.critical_margin_rpm and amp >= cfg.resonance_amplitude_m,

@@ -53,7 +53,9 @@ class MonitorConfig:
     lockin_window_s : float, default 3.0
         Time window (s) over which lock-in is judged.
     lockin_min_speed_change_rpm : float, default 40.0
-        Lock-in needs the speed to vary by at least this (max - min, rpm) in the window.
+        The speed counts as held in a zone when it varies by less than this (max - min,
+        rpm) over two windows; a lock-in after the speed left the zone needs it to have
+        varied by at least this in the window (see monitor.lockin).
     lockin_max_spread_hz : float, default 0.4
         ... while the dominant frequency stays within this spread (max - min, Hz) and on a
         flutter zone's frequency (within the match tolerance).
@@ -93,7 +95,10 @@ class MonitorConfig:
     fault_hold_s : float, default 2.0
         A fault stays listed (and counts) this long (s) after its cause went away.
     saturation_m : float, default 2e-3
-        A sample with ``|x| >= saturation_m`` (m) is saturated (the probe's range).
+        A sample with ``|x| >= saturation_m`` (m) is saturated (the probe's range). A
+        saturation that follows a growing zone component, a rising envelope or comes on
+        several probes at once is flutter beyond the probe's range (FLUTTER), otherwise
+        a sensor fault.
     flat_std_floor_m : float, default 1e-9
         Flat line when the standard deviation of the last ``flat_window_s`` is below this (m).
     flat_window_s : float, default 0.5

@@ -38,6 +38,11 @@ class FaultLog:
         if text is not None:
             self._held[key] = (text, None)
 
+    def discard(self, key: Key) -> None:
+        """Withdraw a fault at once (it was not one: no hold time)."""
+        self._active.pop(key, None)
+        self._held.pop(key, None)
+
     def clear_source(self, source: str, kinds: frozenset[str] | None = None) -> None:
         """Clear every active fault of ``source`` (only ``kinds`` if given)."""
         if not self._active:

@@ -1,12 +1,20 @@
-"""Lock-in: the speed keeps changing but the dominant vibration stays on a flutter frequency.
+"""Lock-in: the flutter holds the saw: its vibration stays on a zone's frequency.
 
 Inside a flutter zone the unstable pair of waves vibrates at the zone's frequency; a
 linear line would then follow the speed once the zone is left. When the limit cycle
-persists (lock-in) the frequency stays put instead. Detected over ``lockin_window_s`` of
-data time: the speed varied by at least ``lockin_min_speed_change_rpm`` while every
-dominant (non-runout) peak of the window stayed within ``lockin_max_spread_hz`` and on a
-flutter zone's frequency (match tolerance), and the speed came within
-``approach_margin_rpm + hysteresis_rpm`` of that zone in the window. Once locked, it
+persists (lock-in) the frequency stays put instead. Judged over ``lockin_window_s`` of
+data time, with every dominant (non-runout) peak of the window within
+``lockin_max_spread_hz`` and on a flutter zone's frequency (match tolerance). Two ways in:
+
+- held: the vibration is strong (at least ``resonance_amplitude_m``) and the speed
+  stayed inside the zone for two windows, changing by less than
+  ``lockin_min_speed_change_rpm`` there (the drive does not get the saw out);
+- left: the speed has left the zone (it is outside it now, within ``approach_margin_rpm +
+  hysteresis_rpm``) after changing by at least ``lockin_min_speed_change_rpm`` in the
+  window, and the vibration stayed on the zone's frequency without decaying (growth rate
+  above ``-growth_threshold_1_s``).
+
+A speed still rising or falling through a zone is flutter, never lock-in. Once locked, it
 holds while the dominant stays within the match tolerance of the locked frequency. The
 window must hold at least three spectra spanning at least half of it.
 """
@@ -39,7 +47,13 @@ class LockIn:
     zone : Zone or None
         Flutter zone whose frequency it is.
     speed_change_rpm : float
-        Speed variation (max - min, rpm) over the window.
+        Speed variation (max - min, rpm) over the window of the lock-in's entry (of
+        the newest window while never locked).
+    how : str
+        ``"held"`` (the speed stayed in the zone) or ``"left"`` (the speed left the zone,
+        the frequency stayed); ``""`` while never locked.
+    held_s : float
+        For ``"held"``: how long (s) the speed had stayed in the zone at the entry.
     """
 
     entry: bool
@@ -47,6 +61,8 @@ class LockIn:
     freq_hz: float
     zone: Zone | None
     speed_change_rpm: float
+    how: str = ""
+    held_s: float = math.nan
 
 
 NOT_LOCKED = LockIn(False, False, math.nan, None, math.nan)
@@ -77,7 +93,7 @@ class LockInDetector:
         self._dominant = TimeSeries(max(cap, 16))
         self._window_ns = round(config.lockin_window_s * 1e9)
         self._min_points = 3
-        self._locked: tuple[float, Zone] | None = None
+        self._locked: tuple[float, Zone, float, str, float] | None = None
 
     def clear(self) -> None:
         self._dominant.clear()
@@ -111,7 +127,11 @@ class LockInDetector:
         return (None, math.inf) if best is None else (best[1], best[0])
 
     def evaluate(
-        self, speed_stamps_ns: np.ndarray, speed_rpm: np.ndarray, strong: bool = False
+        self,
+        speed_stamps_ns: np.ndarray,
+        speed_rpm: np.ndarray,
+        strong: bool = False,
+        growth_rate_1_s: float = math.nan,
     ) -> LockIn:
         """Judge lock-in at the newest dominant sample.
 
@@ -122,15 +142,20 @@ class LockInDetector:
         strong : bool
             The dominant vibration is large (at least ``resonance_amplitude_m``): only
             then does a speed held inside the zone count as locked in.
+        growth_rate_1_s : float
+            Growth rate (1/s) of the dominant vibration (NaN: unknown, counts as not
+            decaying); a vibration decaying faster than ``growth_threshold_1_s`` after
+            the speed left the zone is dying flutter, not lock-in.
         """
         last = self._dominant.last()
         if last is None:
             return NOT_LOCKED
+        cfg = self._cfg
         t_end, f_now = last
         hold = False
         if self._locked is not None and math.isfinite(f_now):
             f_lock = self._locked[0]
-            hold = abs(f_now - f_lock) <= self._cfg.match_tolerance(f_lock)
+            hold = abs(f_now - f_lock) <= cfg.match_tolerance(f_lock)
         t0 = t_end - self._window_ns
         speeds = speed_rpm[speed_stamps_ns >= t0]
         s_lo = s_hi = change = math.nan
@@ -139,6 +164,8 @@ class LockInDetector:
             change = s_hi - s_lo
         t, f = self._dominant.since(t0)
         entry = False
+        how = ""
+        held_s = math.nan
         zone: Zone | None = None
         f_med = math.nan
         enough = t.size >= self._min_points and (t[-1] - t[0]) >= 0.5 * self._window_ns
@@ -147,34 +174,51 @@ class LockInDetector:
             spread = max(fl) - min(fl)
             f_med = _median(fl)
             zone, away = self._zone_for(f_med, s_lo, s_hi) if speeds.size else (None, math.inf)
-            # Locked in: the speed changed but the vibration stayed on the zone's frequency,
-            # or the speed has not got out of the zone for the whole window (the drive
-            # cannot pull the saw through).
-            # "Stuck" looks back two windows: a saw entering a zone is FLUTTER first.
-            long_ago = speed_stamps_ns <= t_end - 2 * self._window_ns + self._window_ns // 10
-            recent2 = speed_stamps_ns >= t_end - 2 * self._window_ns
-            held = speed_rpm[recent2]
-            stuck = (
-                strong
-                and zone is not None
-                and bool(np.any(long_ago))
-                and held.size > 0
-                and bool(np.all((held >= zone.start_rpm) & (held <= zone.end_rpm)))
-            )
-            # "Moved" counts only next to the zone: a lock-in holds the saw in or by its
-            # zone, and a steady line far from any zone is some other vibration.
-            cfg = self._cfg
-            near = away <= cfg.approach_margin_rpm + cfg.hysteresis_rpm
-            moved = near and math.isfinite(change) and change >= cfg.lockin_min_speed_change_rpm
-            entry = (
-                zone is not None and spread <= self._cfg.lockin_max_spread_hz and (moved or stuck)
-            )
+            if zone is not None and spread <= cfg.lockin_max_spread_hz:
+                # Held: two windows of speeds inside the zone, changing by less than the
+                # lock-in speed change (a saw entering a zone is FLUTTER first).
+                recent2 = speed_stamps_ns >= t_end - 2 * self._window_ns
+                long_ago = bool(
+                    np.any(speed_stamps_ns <= t_end - 2 * self._window_ns + self._window_ns // 10)
+                )
+                held = speed_rpm[recent2]
+                if (
+                    strong
+                    and long_ago
+                    and held.size > 0
+                    and bool(np.all((held >= zone.start_rpm) & (held <= zone.end_rpm)))
+                    and float(_MAX(held)) - float(_MIN(held)) < cfg.lockin_min_speed_change_rpm
+                ):
+                    how = "held"
+                    change = float(_MAX(held)) - float(_MIN(held))
+                    held_s = (t_end - int(speed_stamps_ns[recent2][0])) / 1e9
+                # Left: the speed is out of the zone now (next to it), after changing by
+                # the lock-in speed change, and the vibration did not die away.
+                now_rpm = float(speeds[-1]) if speeds.size else math.nan
+                outside = math.isfinite(now_rpm) and not (zone.start_rpm <= now_rpm <= zone.end_rpm)
+                near = away <= cfg.approach_margin_rpm + cfg.hysteresis_rpm
+                gap = max(zone.start_rpm - now_rpm, now_rpm - zone.end_rpm, 0.0)
+                decaying = math.isfinite(growth_rate_1_s) and (
+                    growth_rate_1_s <= -cfg.growth_threshold_1_s
+                )
+                if (
+                    not how
+                    and outside
+                    and near
+                    and gap <= cfg.approach_margin_rpm + cfg.hysteresis_rpm
+                    and math.isfinite(change)
+                    and change >= cfg.lockin_min_speed_change_rpm
+                    and not decaying
+                ):
+                    how = "left"
+                entry = bool(how)
         if entry and zone is not None:
-            self._locked = (f_med, zone)
+            self._locked = (f_med, zone, change, how, held_s)
             hold = True
         if self._locked is None:
             return LockIn(entry, hold, math.nan, None, change)
-        return LockIn(entry, hold, self._locked[0], self._locked[1], change)
+        f_lock, z_lock, c_lock, how_lock, held_lock = self._locked
+        return LockIn(entry, hold, f_lock, z_lock, c_lock, how_lock, held_lock)
 
 
 #: ``x.max()`` / ``x.min()`` without their Python-level wrappers (same values).

@@ -34,6 +34,9 @@ class Situation:
     flutter_amplitude_m: float
     min_dwell_s: float
     map_max_rpm: float
+    #: Probes saturated by the vibration (amplitude beyond their range), and that range (m).
+    beyond_range: tuple[str, ...] = ()
+    probe_range_m: float = math.nan
 
 
 def _um(x_m: float) -> str:
@@ -50,10 +53,11 @@ def action(rec: Recommendation) -> str:
         return "stop the saw: no stable speed lies within the operating limits"
     if not math.isfinite(rec.recommended_rpm):
         return "check the speed signal"
+    through = f" ({rec.crossing})" if rec.crossing else ""
     if rec.direction < 0:
-        return f"lower the speed to {rec.recommended_rpm:.0f} rpm"
+        return f"lower the speed to {rec.recommended_rpm:.0f} rpm{through}"
     if rec.direction > 0:
-        return f"raise the speed to {rec.recommended_rpm:.0f} rpm"
+        return f"raise the speed to {rec.recommended_rpm:.0f} rpm{through}"
     return "keep this speed"
 
 
@@ -99,8 +103,30 @@ def _approach_text(s: Situation) -> str:
     return f"APPROACHING an unstable speed at {_rpm(s.speed_rpm)}: {action(s.recommendation)}."
 
 
+def _beyond_text(s: Situation) -> str:
+    """``"amplitude beyond the probe's range (...)"`` when probes saturate with the flutter."""
+    if not s.beyond_range:
+        return ""
+    which = ", ".join(s.beyond_range)
+    probes = "probe" if len(s.beyond_range) == 1 else "probes"
+    return (
+        f"amplitude beyond the probe's range ({probes} {which} saturated at "
+        f"{_um(s.probe_range_m)}: the vibration is larger than that)"
+    )
+
+
 def compose(s: Situation) -> str:
     """The operator message for situation ``s``."""
+    st = s.state
+    text = _compose(s)
+    beyond = _beyond_text(s)
+    if beyond and st in (State.FLUTTER, State.LOCKED_IN):
+        head, sep, rest = text.partition(": ")
+        return f"{head}: {beyond}; {rest}" if sep else f"{text} {beyond}."
+    return text
+
+
+def _compose(s: Situation) -> str:
     st = s.state
     if st in (State.SENSOR_FAULT, State.STALE) and not (
         s.faults if st is State.SENSOR_FAULT else s.stale
@@ -126,19 +152,29 @@ def compose(s: Situation) -> str:
             f"LOCKED-IN FLUTTER at {s.lockin.freq_hz:.1f} Hz{zone} at {_rpm(s.speed_rpm)}: "
             f"the vibration stays on the zone's frequency "
             + (
-                f"although the speed changed by {s.lockin.speed_change_rpm:.0f} rpm"
-                if s.lockin.speed_change_rpm >= 1.0
-                else "and the speed does not get out of the zone"
+                f"although the speed left the zone, changing by {s.lockin.speed_change_rpm:.0f} rpm"
+                if s.lockin.how == "left"
+                else (
+                    f"and the speed is held in the zone (within "
+                    f"{s.lockin.speed_change_rpm:.0f} rpm for {s.lockin.held_s:.1f} s): the "
+                    "drive does not get the saw out"
+                )
             )
             + f". Stop feeding, then {action(s.recommendation)}; stop the saw if it persists."
         )
     if st is State.FLUTTER:
         c, v = s.zone_component, s.vibration
         if c is not None and s.zone is not None and math.isfinite(c.growth_rate_1_s):
+            if s.in_zone:
+                where = f" in zone {zone_label(s.zone)}"
+            else:
+                side = "below" if s.speed_rpm < s.zone.start_rpm else "above"
+                where = f", {s.distance_to_zone_rpm:.0f} rpm {side} zone {zone_label(s.zone)}"
+            rate = c.growth_rate_1_s
+            trend = f"growing at {rate:.2f} 1/s" if rate >= 0 else f"decaying at {-rate:.2f} 1/s"
             return (
-                f"FLUTTER at {_rpm(s.speed_rpm)} in zone {zone_label(s.zone)}: "
-                f"{c.freq_hz:.1f} Hz component growing at {c.growth_rate_1_s:.2f} 1/s "
-                f"({_um(c.amplitude_m)}): {action(s.recommendation)} now."
+                f"FLUTTER at {_rpm(s.speed_rpm)}{where}: {c.freq_hz:.1f} Hz component "
+                f"{trend} ({_um(c.amplitude_m)}): {action(s.recommendation)} now."
             )
         if v is not None:
             return (

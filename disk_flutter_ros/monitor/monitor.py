@@ -15,6 +15,7 @@ with nothing new only re-runs the (cheap) state machine.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,7 +45,7 @@ from .spectrum import (
     segment_length,
     welch_spectra,
 )
-from .validate import as_float, as_stamp, rate_problem, sample_problems, speed_problem
+from .validate import as_float, as_stamp, frame_check, rate_problem, speed_problem
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -58,6 +59,30 @@ FLAT_MIN_SAMPLES = 16
 #: a line moves at most n/60 Hz per rpm (0.07 Hz for n = 8 over 0.5 rpm), far inside the
 #: matching tolerance.
 LINE_SPEED_STEP_RPM = 0.5
+#: Saturation counts as an amplitude beyond the probe's range (flutter) rather than a
+#: sensor fault when the frame peaks of the last ``ENVELOPE_WINDOW_S`` rose by at least
+#: ``ENVELOPE_RISE`` (later half over earlier half) up to ``ENVELOPE_NEAR_RANGE`` of the
+#: range, when another probe saturated within ``SATURATION_TOGETHER_S``, or when a growing
+#: component of a zone was measured (or FLUTTER / LOCKED_IN is raised). It stays a sensor
+#: fault when another live probe reads less than ``DISAGREE_FRACTION`` of the range.
+ENVELOPE_WINDOW_S = 2.0
+ENVELOPE_RISE = 1.25
+ENVELOPE_NEAR_RANGE = 0.5
+SATURATION_TOGETHER_S = 1.0
+DISAGREE_FRACTION = 0.1
+#: Frame peaks kept per probe for the envelope test.
+ENVELOPE_LEN = 256
+
+
+def clock_disagreement(ahead_s: float, refused: bool = False) -> str:
+    """Plain words for data stamped ``ahead_s`` (s) ahead of the monitor's clock."""
+    return (
+        f"data stamped {ahead_s:.1f} s ahead of the clock{': refused' if refused else ''}; "
+        "the monitor's clock and the data's stamps disagree (data on simulated time, or "
+        "played faster than real time, against a node on wall time: start the node with "
+        "use_sim_time:=true)"
+    )
+
 
 _NO_LINES = LineTable((), np.empty(0), np.empty(0))
 #: ``x.max()`` / ``x.min()`` without their Python-level wrappers (same values).
@@ -83,17 +108,25 @@ class _Probe:
     angle_rad: float = math.nan
     #: The last sample rate found valid (frames repeat their rate: checked once).
     good_rate: float = math.nan
+    #: (stamp ns, peak |x| m) of the recent frames taken (the envelope test).
+    envelope: deque[tuple[int, float]] = field(default_factory=lambda: deque(maxlen=ENVELOPE_LEN))
+    #: Stamp (ns) of the newest saturated frame (None: none yet).
+    saturated_ns: int | None = None
+    #: Data time (ns) until which the probe's saturation reads "amplitude beyond range".
+    beyond_until_ns: int = -1
     #: The fault source name ("probe <id>") and its fault keys used at every frame.
     source: str = ""
     position_key: tuple[str, str] = ("", "")
     flat_key: tuple[str, str] = ("", "")
     clock_key: tuple[str, str] = ("", "")
+    saturated_key: tuple[str, str] = ("", "")
 
     def __post_init__(self) -> None:
         self.source = f"probe {self.pid}"
         self.position_key = (self.source, "position")
         self.flat_key = (self.source, "flat")
         self.clock_key = (self.source, "clock")
+        self.saturated_key = (self.source, "saturated")
 
 
 @dataclass
@@ -235,7 +268,63 @@ class Monitor:
         now = self._last_now
         if now <= 0 or stamp - now <= timeout_s * NS_PER_S:
             return None
-        return f"data stamped {(stamp - now) / NS_PER_S:.1f} s ahead of the clock: refused"
+        return clock_disagreement((stamp - now) / NS_PER_S, refused=True)
+
+    def _beyond_range(self, probe: _Probe, t: int) -> bool:
+        """Whether ``probe``'s saturated frame at ``t`` (ns) is an amplitude beyond its
+        range (flutter) rather than a sensor fault (see ``ENVELOPE_WINDOW_S``).
+
+        Evidence for flutter: the probe is already in such an episode; another probe
+        saturated at the same time (its fault is withdrawn); the probe's envelope rose
+        towards its range; a growing zone component was measured or FLUTTER / LOCKED_IN
+        is raised. Evidence against (kept a sensor fault): another probe with current
+        data reads less than ``DISAGREE_FRACTION`` of the range and has not saturated.
+        """
+        cfg = self._cfg
+        rng = cfg.saturation_m
+        together_ns = SATURATION_TOGETHER_S * NS_PER_S
+        recent_ns = cfg.probe_timeout_s * NS_PER_S
+        others = [p for p in self._probes.values() if p is not probe]
+        together = [
+            p
+            for p in others
+            if p.saturated_ns is not None and abs(t - p.saturated_ns) <= together_ns
+        ]
+        for p in others:
+            if p in together or not p.envelope or t - p.envelope[-1][0] > recent_ns:
+                continue
+            recent = [pk for ts, pk in p.envelope if ts >= t - recent_ns]
+            if recent and max(recent) < DISAGREE_FRACTION * rng:
+                return False  # one probe disagrees with the others: that sensor
+        if together:
+            for p in together:
+                self._faults.discard(p.saturated_key)
+                p.beyond_until_ns = max(p.beyond_until_ns, t + round(cfg.fault_hold_s * NS_PER_S))
+            return True
+        if t <= probe.beyond_until_ns:
+            return True
+        comp = self._analysis.zone_component
+        if (
+            (
+                comp is not None
+                and math.isfinite(comp.growth_rate_1_s)
+                and comp.growth_rate_1_s >= cfg.growth_threshold_1_s
+            )
+            or self._alarm.raised(State.FLUTTER)
+            or self._alarm.raised(State.LOCKED_IN)
+        ):
+            return True
+        env = [(ts, pk) for ts, pk in probe.envelope if ts >= t - ENVELOPE_WINDOW_S * NS_PER_S]
+        if len(env) < 4 or env[-1][1] < ENVELOPE_NEAR_RANGE * rng:
+            return False
+        mid = (env[0][0] + env[-1][0]) / 2
+        early = max(pk for ts, pk in env if ts <= mid)
+        late = max(pk for ts, pk in env if ts > mid)
+        return late >= ENVELOPE_RISE * early
+
+    def _beyond_probes(self, now: int) -> tuple[str, ...]:
+        """Probes whose amplitude is beyond their range (saturated by flutter) at ``now``."""
+        return tuple(p.pid for p in self._probes.values() if p.beyond_until_ns >= now)
 
     def _probe(self, probe_id: object) -> _Probe | None:
         pid = probe_id if isinstance(probe_id, str) else repr(probe_id)
@@ -297,9 +386,17 @@ class Monitor:
                 issues["rate"] = bad_rate
             elif type(sample_rate_hz) is float:
                 probe.good_rate = sample_rate_hz
-        x, content = sample_problems(samples_m, cfg)
+        x, content, peak = frame_check(samples_m, cfg)
         if content:
             issues.update(content)
+        if "saturated" in issues and t is not None:
+            probe.saturated_ns = t
+            if len(issues) == 1 and self._beyond_range(probe, t):
+                # Flutter at its worst, not a sensor fault: the (clipped) frame is taken.
+                del issues["saturated"]
+                fs_frame = float(sample_rate_hz)  # type: ignore[arg-type]  # no rate issue
+                frame_ns = round(x.size / fs_frame * NS_PER_S) if x is not None else 0
+                probe.beyond_until_ns = t + frame_ns + round(cfg.fault_hold_s * NS_PER_S)
         order_bad = False
         last = stream.last_stamp_ns
         if t is not None and last is not None and t <= last:
@@ -320,6 +417,7 @@ class Monitor:
             return
         assert x is not None and t is not None
         faults.clear_source(src, _FRAME_KINDS)
+        probe.envelope.append((t, peak))
         fs = float(sample_rate_hz)  # type: ignore[arg-type]
         for event in stream.push(t, fs, x):
             faults.pulse((src, event.kind), f"{src}: {event.detail}")
@@ -485,7 +583,8 @@ class Monitor:
             w_ns = round(cfg.lockin_window_s * NS_PER_S)
             st, sv = self._speed.since(t_data - 2 * w_ns)
             strong = vibration is not None and vibration.amplitude_m >= cfg.resonance_amplitude_m
-            lockin = self._lockin.evaluate(st, sv, strong)
+            rate = vibration.growth_rate_1_s if vibration is not None else math.nan
+            lockin = self._lockin.evaluate(st, sv, strong, rate)
         else:
             lockin = NOT_LOCKED
         shown = None
@@ -560,10 +659,7 @@ class Monitor:
     def _clock_check(self, key: tuple[str, str], stamp: int, now: int, tol_ns: float) -> None:
         """Fault ``key`` = (source, "clock") while the newest data is ahead of ``now``."""
         if stamp - now > tol_ns:
-            self._faults.set(
-                key,
-                f"{key[0]}: data stamped {(stamp - now) / NS_PER_S:.1f} s ahead of the clock",
-            )
+            self._faults.set(key, f"{key[0]}: {clock_disagreement((stamp - now) / NS_PER_S)}")
         else:
             self._faults.clear(key)
 
@@ -588,6 +684,7 @@ class Monitor:
         faults = self._faults.messages()
         an = self._analysis
 
+        beyond = self._beyond_probes(now)
         _, speed = self._latest_speed()
         accel = self._acceleration()
         zone: Zone | None = None
@@ -614,6 +711,7 @@ class Monitor:
             lockin=an.lockin,
             faults=bool(faults),
             stale=bool(stale),
+            beyond_range=bool(beyond),
         )
         conditions = alarm_conditions(observed, fmap, cfg)
         state = self._alarm.step(now, conditions)
@@ -637,6 +735,8 @@ class Monitor:
             flutter_amplitude_m=cfg.flutter_amplitude_m,
             min_dwell_s=cfg.min_dwell_s,
             map_max_rpm=fmap.max_rpm,
+            beyond_range=beyond,
+            probe_range_m=cfg.saturation_m,
         )
         # In FLUTTER / LOCKED_IN the component that matters is the zone's, even when another
         # line happens to be stronger: report it as the dominant measured component.

@@ -4,7 +4,10 @@ The stable windows are the map's :meth:`FlutterMap.safe_windows` inside the oper
 limits, ``recommend_margin_rpm`` clear of every zone and ``recommend_critical_margin_rpm``
 clear of every critical speed; they depend only on the map and the configuration, so they
 are computed once. At a speed inside a window the advice is to stay; otherwise it is the
-nearest window edge (the lower one on a tie); with no window at all, to stop.
+nearest window edge reachable without passing through a zone or a critical speed (the
+lower one on a tie); when every window lies across one, the nearest edge, with what lies
+in between and how to get past it (``Recommendation.crossing``: pass through quickly, or
+stop the saw and restart); with no window at all, to stop.
 """
 
 from __future__ import annotations
@@ -110,11 +113,32 @@ def recommend(
                     f"{w.start_rpm:.0f}-{w.end_rpm:.0f} rpm: stay"
                 ),
             )
-    # Nearest point of any window; on a tie the lower speed.
-    best = min(windows, key=lambda w: (abs(w.clamp(speed_rpm) - speed_rpm), w.clamp(speed_rpm)))
+
+    # Nearest point of a window reachable without passing a zone or critical speed; if
+    # there is none, the nearest point of any window (on a tie the lower speed).
+    def key(w: SpeedWindow) -> tuple[bool, float, float]:
+        t = w.clamp(speed_rpm)
+        return (bool(obstacles(speed_rpm, t, fmap)), abs(t - speed_rpm), t)
+
+    best = min(windows, key=key)
     target = best.clamp(speed_rpm)
     direction = -1 if target < speed_rpm else 1
     where = "below" if direction < 0 else "above"
+    between = obstacles(speed_rpm, target, fmap)
+    crossing = ""
+    if between:
+        crossing = (
+            f"on the way: {_and(between)}; no stable speed short of "
+            f"{'it' if len(between) == 1 else 'them'}: pass quickly with no feed, or stop the "
+            "saw and restart"
+        )
+    reason = (
+        f"{_why_not_here(speed_rpm, fmap, config)}; the nearest stable speed is "
+        f"{target:.0f} rpm ({abs(target - speed_rpm):.0f} rpm {where}, window "
+        f"{best.start_rpm:.0f}-{best.end_rpm:.0f} rpm)"
+    )
+    if crossing:
+        reason += f"; {crossing}"
     return Recommendation(
         recommended_rpm=target,
         window_start_rpm=best.start_rpm,
@@ -122,9 +146,29 @@ def recommend(
         margin_rpm=_margin(target, fmap),
         direction=direction,
         stop_recommended=False,
-        reason=(
-            f"{_why_not_here(speed_rpm, fmap, config)}; the nearest stable speed is "
-            f"{target:.0f} rpm ({abs(target - speed_rpm):.0f} rpm {where}, window "
-            f"{best.start_rpm:.0f}-{best.end_rpm:.0f} rpm)"
-        ),
+        reason=reason,
+        crossing=crossing,
     )
+
+
+def obstacles(from_rpm: float, to_rpm: float, fmap: FlutterMap) -> list[str]:
+    """Zones and critical speeds passed on the way from ``from_rpm`` to ``to_rpm`` (rpm).
+
+    A zone the speed is in now is being left, not passed; a zone counts when it lies
+    wholly or partly beyond the current speed, before the target.
+    """
+    lo, hi = min(from_rpm, to_rpm), max(from_rpm, to_rpm)
+    out = []
+    for z in fmap.zones:
+        if z.contains(from_rpm):
+            continue
+        if z.start_rpm < hi and z.end_rpm > lo:
+            out.append(f"{z.kind} zone {zone_label(z)}")
+    for c in fmap.critical_speeds:
+        if lo < c.rpm < hi:
+            out.append(f"critical speed {c.rpm:.0f} rpm")
+    return out
+
+
+def _and(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]

@@ -80,7 +80,22 @@ def sample_problems(
     A float32 array (as a ProbeFrame carries them) is kept as it is: every float32 value
     is exactly a float64, so the checks and the buffer read the same values; anything
     else becomes float64. Kinds: ``"samples"`` (not numbers / not 1-D), ``"empty"``,
-    ``"nan"`` (NaN or inf), ``"saturated"`` (``|x| >= saturation_m``).
+    ``"nan"`` (NaN or inf), ``"saturated"`` (``|x| >= saturation_m``). The array is None
+    when there is a problem.
+    """
+    x, problems, _ = frame_check(samples_m, config)
+    return (None, problems) if problems else (x, problems)
+
+
+def frame_check(
+    samples_m: object, config: MonitorConfig
+) -> tuple[FloatArray | None, dict[str, str], float]:
+    """:func:`sample_problems` plus the frame's peak ``|x|`` (m, NaN when unknown).
+
+    Unlike :func:`sample_problems`, a saturated frame keeps its array (the monitor decides
+    whether the saturation is a sensor fault or an amplitude beyond the probe's range).
+    A sample counts as saturated from ``saturation_m * (1 - 1e-6)`` on: a probe pegged at
+    its full scale reads it back through float32, a few 1e-8 below the float64 value.
     """
     try:
         if isinstance(samples_m, np.ndarray) and samples_m.dtype in _KEPT_DTYPES:
@@ -88,25 +103,29 @@ def sample_problems(
         else:
             x = np.asarray(samples_m, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
-        return None, {"samples": "samples are not numbers"}
+        return None, {"samples": "samples are not numbers"}, math.nan
     if x.ndim != 1:
-        return None, {"samples": f"samples must be a 1-D array, got shape {x.shape}"}
+        return None, {"samples": f"samples must be a 1-D array, got shape {x.shape}"}, math.nan
     if x.size == 0:
-        return None, {"empty": "empty frame"}
+        return None, {"empty": "empty frame"}, math.nan
     # One pass each for the largest and the smallest sample: both are finite exactly when
     # every sample is (NaN propagates, inf is inf), and they give the peak |x|.
     hi, lo = float(_MAX(x)), float(_MIN(x))
     if not (math.isfinite(hi) and math.isfinite(lo)):
         bad = int(x.size - np.count_nonzero(np.isfinite(x)))
-        return None, {"nan": f"{bad} of {x.size} samples are NaN/inf"}
+        return None, {"nan": f"{bad} of {x.size} samples are NaN/inf"}, math.nan
     peak = max(hi, -lo)
-    if peak >= config.saturation_m:
-        return None, {
-            "saturated": f"saturated: |x| reached {peak:.3g} m (range {config.saturation_m:g} m)"
-        }
-    return x, {}
+    if peak >= config.saturation_m * SATURATION_REL:
+        return (
+            x,
+            {"saturated": f"saturated: |x| reached {peak:.3g} m (range {config.saturation_m:g} m)"},
+            peak,
+        )
+    return x, {}, peak
 
 
+#: A sample at or above this fraction of ``saturation_m`` is saturated (see frame_check).
+SATURATION_REL = 1.0 - 1e-6
 #: Sample arrays used as they are (other types are converted to float64).
 _KEPT_DTYPES = (np.dtype(np.float64), np.dtype(np.float32))
 #: ``x.max()`` / ``x.min()`` without their Python-level wrappers (same values).

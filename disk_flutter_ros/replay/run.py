@@ -26,7 +26,7 @@ import numpy as np
 from ..bag import BagError, BagReader
 from ..monitor import Assessment, Monitor, MonitorConfig
 from ..solver.flutter_map import FlutterMap
-from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, STATE_LEVEL, State
+from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, State
 from .decimate import FIRST, MAX, MEAN, Decimator
 
 NS = 1_000_000_000
@@ -107,6 +107,17 @@ class ReplayResult:
         }
 
 
+#: How bad a state is for the saw (the worst state of a zone); the data states (STALE,
+#: SENSOR_FAULT) say nothing about the zone and rank below OK.
+_SEVERITY = {
+    State.OK: 0,
+    State.APPROACHING: 1,
+    State.RESONANCE: 2,
+    State.FLUTTER: 3,
+    State.LOCKED_IN: 4,
+}
+
+
 def _num(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
@@ -172,8 +183,20 @@ class _Collector:
         self._zones(a, t)
         if a.locked_in and not self.locked:
             r.lockins.append(
-                {"t_s": t, "freq_hz": _num(a.dominant_freq_hz), "speed_rpm": _num(a.speed_rpm)}
+                {
+                    "t_s": t,
+                    "freq_hz": _num(a.dominant_freq_hz),
+                    "speed_rpm": _num(a.speed_rpm),
+                    "zone": a.zone_label,
+                }
             )
+        if a.locked_in:
+            # The zone summary agrees with the lock-in list: the zone the lock-in is on
+            # (the nearest zone, left or not) had LOCKED_IN as its worst state.
+            for z in reversed(r.zones_entered):
+                if z["zone"] == a.zone_label:
+                    z["max_state"] = State.LOCKED_IN.value
+                    break
         self.locked = a.locked_in
         self._spectrum(a, t)
 
@@ -195,7 +218,9 @@ class _Collector:
             self.zone_open["t_leave_s"] = t
             self.zone_open = None
         zone = self.zone_open
-        if zone is not None and a.level > STATE_LEVEL[State(zone["max_state"])]:
+        if zone is not None and _SEVERITY.get(a.state, -1) > _SEVERITY.get(
+            State(zone["max_state"]), -1
+        ):
             zone["max_state"] = a.state.value
 
     def _spectrum(self, a: Assessment, t: float) -> None:

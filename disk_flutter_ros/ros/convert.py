@@ -38,7 +38,7 @@ def _finite(x: float) -> float:
     return float(x) if math.isfinite(x) else math.nan
 
 
-def status_msg(a: Assessment, saw_id: str, frame_id: str = "") -> FlutterStatus:
+def status_msg(a: Assessment, saw_id: str, frame_id: str = "", map_id: str = "") -> FlutterStatus:
     m = FlutterStatus()
     m.header.stamp = to_time(a.stamp_ns)
     m.header.frame_id = frame_id
@@ -57,6 +57,8 @@ def status_msg(a: Assessment, saw_id: str, frame_id: str = "") -> FlutterStatus:
     m.amplitude_m = _finite(a.amplitude_m)
     m.locked_in = bool(a.locked_in)
     m.message = a.message
+    if hasattr(m, "map_id"):  # messages built before the field was added lack it
+        m.map_id = map_id
     return m
 
 
@@ -72,6 +74,8 @@ def safe_speed_msg(a: Assessment, saw_id: str) -> SafeSpeed:
     m.direction = int(max(-1, min(1, r.direction)))
     m.stop_recommended = bool(r.stop_recommended)
     m.reason = r.reason
+    if hasattr(m, "crossing"):  # messages built before the field was added lack it
+        m.crossing = r.crossing
     return m
 
 
@@ -79,8 +83,9 @@ def _fmt(x: float) -> str:
     return "nan" if not math.isfinite(x) else f"{x:.6g}"
 
 
-def diagnostics_msg(a: Assessment, name: str, saw_id: str) -> DiagnosticArray:
-    """/diagnostics with one status; the key/values carry the safe speed (key "safe_speed_rpm")."""
+def diagnostics_msg(a: Assessment, name: str, saw_id: str, map_id: str = "") -> DiagnosticArray:
+    """/diagnostics with one status; the key/values carry the safe speed (key "safe_speed_rpm")
+    and the identity of the node's map (key "map_id")."""
     r = a.recommendation
     st = DiagnosticStatus()
     st.level = bytes([int(a.level)])
@@ -102,7 +107,9 @@ def diagnostics_msg(a: Assessment, name: str, saw_id: str) -> DiagnosticArray:
         "safe_speed_window_rpm": f"{_fmt(r.window_start_rpm)}-{_fmt(r.window_end_rpm)}",
         "safe_speed_stop_recommended": str(bool(r.stop_recommended)).lower(),
         "safe_speed_reason": r.reason,
+        "safe_speed_crossing": r.crossing,
         "faults": "; ".join(a.faults),
+        "map_id": map_id,
     }
     st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
     arr = DiagnosticArray()

@@ -52,6 +52,7 @@ from ..vocabulary import (
     SPEED_TOPIC,
     STATUS_TOPIC,
     Level,
+    map_id,
 )
 from . import convert, params, qos
 from .input_health import NS_PER_S, InputHealth
@@ -101,6 +102,7 @@ class MonitorNode(Node):
         monitor_cfg = params.monitor_config(params.monitor_values(self))
         self.fmap = fmap if fmap is not None else load_flutter_map(self.cfg, self.get_logger())
         self.monitor = Monitor(self.fmap, monitor_cfg)
+        self.map_id = map_id(self.fmap.model_sha256)
         self._last_state: str | None = None
         self._in_zone = False
         self._last_diag_ns = -(10**18)
@@ -232,7 +234,7 @@ class MonitorNode(Node):
 
     def publish(self, a: Assessment, now_ns: int) -> None:
         saw = self.cfg.saw_id
-        self.pub_status.publish(convert.status_msg(a, saw))
+        self.pub_status.publish(convert.status_msg(a, saw, map_id=self.map_id))
         self.pub_safe.publish(convert.safe_speed_msg(a, saw))
         changed = a.state.value != self._last_state
         period = 1e9 / self.cfg.diagnostics_rate_hz
@@ -240,7 +242,15 @@ class MonitorNode(Node):
             self.pub_diag.publish(self.diagnostics(a))
             self._last_diag_ns = now_ns
         if changed:
-            self.get_logger().info(a.message)
+            # FLUTTER, LOCKED_IN, SENSOR_FAULT at ERROR, APPROACHING / RESONANCE at WARN.
+            log = self.get_logger()
+            level = int(a.level)
+            if level == int(Level.ERROR):
+                log.error(a.message)
+            elif level == int(Level.WARN) or level == int(Level.STALE):
+                log.warning(a.message)
+            else:
+                log.info(a.message)
             self._last_state = a.state.value
         if self.pub_spectrum is not None:
             spec = convert.spectrum_msg(a)
@@ -250,7 +260,7 @@ class MonitorNode(Node):
     def diagnostics(self, a: Assessment) -> DiagnosticArray:
         """The Assessment's /diagnostics with the node's input health added: at least WARN,
         and the reason appended to the message, while the node is behind or drops data."""
-        arr = convert.diagnostics_msg(a, self.diag_name, self.cfg.saw_id)
+        arr = convert.diagnostics_msg(a, self.diag_name, self.cfg.saw_id, self.map_id)
         st = arr.status[0]
         health = self.health.values()
         if health["input_status"] != "ok":

@@ -17,6 +17,9 @@ sensor-fault         the steady-stable hold; probe ``fault_probe_id`` gives a Na
                      then saturation (pegged at full scale), then a flat line, then
                      recovers.
 critical-pass        ramp through the first critical speed (stable: no zone nearby).
+saturating-flutter   the run-up through the first zone with probes whose range is
+                     ``range_fraction`` of the flutter's limit-cycle amplitude: the flutter
+                     saturates them (an amplitude beyond their range, not a sensor fault).
 cutting              the steady-stable speed with a cutting episode (compressive rim load).
 ==================== ========================================================================
 
@@ -69,6 +72,8 @@ class Scenario:
         Maps a base SimConfig to the weak drive's lock-in threshold (m); None: strong.
     approach_margin_rpm, critical_margin_rpm : float
         Margins of the ground truth.
+    probe_range_m : callable or None
+        Maps a base SimConfig to the probes' full scale (m); None: the base's.
     """
 
     name: str
@@ -79,12 +84,16 @@ class Scenario:
     lock_in_amplitude_m: Callable[[SimConfig], float] | None = None
     approach_margin_rpm: float = APPROACH_MARGIN_RPM
     critical_margin_rpm: float = CRITICAL_MARGIN_RPM
+    probe_range_m: Callable[[SimConfig], float] | None = None
 
     def sim_config(self, base: SimConfig | None = None) -> SimConfig:
-        """``base`` (default SimConfig()) with this scenario's faults and drive."""
+        """``base`` (default SimConfig()) with this scenario's faults, drive and probe range."""
         base = base if base is not None else SimConfig()
         lock = self.lock_in_amplitude_m(base) if self.lock_in_amplitude_m else None
-        return dataclasses.replace(base, probe_faults=self.probe_faults, lock_in_amplitude_m=lock)
+        rng = self.probe_range_m(base) if self.probe_range_m else base.probe_range_m
+        return dataclasses.replace(
+            base, probe_faults=self.probe_faults, lock_in_amplitude_m=lock, probe_range_m=rng
+        )
 
     # -- ground truth ----------------------------------------------------------------------
     def zones_crossed(
@@ -449,6 +458,45 @@ def critical_pass(
     )
 
 
+def saturating_flutter(
+    fm: FlutterMap, range_fraction: float = 0.5, ramp_rpm_s: float = 10.0, lead_rpm: float = 100.0
+) -> Scenario:
+    """The run-up through the first flutter zone, read by probes too short for it.
+
+    Parameters
+    ----------
+    fm : FlutterMap
+    range_fraction : float
+        The probes' full scale as a fraction of the flutter's limit-cycle rim amplitude at
+        the zone's peak, saturation_amplitude_m * sqrt(peak growth * 1 s); below 1 the
+        flutter drives them into saturation.
+    ramp_rpm_s, lead_rpm : float
+        As for ``runup-through-zone``.
+    """
+    if not 0 < range_fraction < 1:
+        raise ConfigError("range_fraction", range_fraction, "must be in (0, 1)")
+    base = runup_through_zone(fm, ramp_rpm_s=ramp_rpm_s, lead_rpm=lead_rpm)
+    zone = _across_first_zone(fm, "saturating-flutter", lead_rpm)[0]
+    growth = zone.max_growth_rate_1_s
+
+    def probe_range(cfg: SimConfig) -> float:
+        sat = cfg.saturation_amplitude_m
+        if math.isinf(sat):
+            raise ConfigError(
+                "sim.saturation_amplitude_m", sat, "saturating-flutter needs a bounded limit cycle"
+            )
+        return range_fraction * sat * math.sqrt(growth)
+
+    return Scenario(
+        "saturating-flutter",
+        base.description + f"; the probes' range is {range_fraction:g} of the flutter's "
+        "limit-cycle amplitude, so the flutter saturates them",
+        base.profile,
+        fm,
+        probe_range_m=probe_range,
+    )
+
+
 SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "runup-through-zone": runup_through_zone,
     "steady-stable": steady_stable,
@@ -456,6 +504,7 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "sensor-fault": sensor_fault,
     "critical-pass": critical_pass,
     "cutting": cutting,
+    "saturating-flutter": saturating_flutter,
 }
 
 

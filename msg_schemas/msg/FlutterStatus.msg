@@ -65,3 +65,7 @@ bool locked_in
 
 # Human-readable explanation for operators (free text).
 string message
+
+# Identity of the flutter map the node runs on: the first 16 hex digits of the SHA-256 of
+# its disk model's canonical JSON (a display compares it with the map it draws).
+string map_id

@@ -33,3 +33,8 @@ bool stop_recommended
 
 # Human-readable reason for the recommendation (free text).
 string reason
+
+# What lies between the current and the recommended speed (flutter zones, critical speeds)
+# and how to get past it ("pass quickly with no feed, or stop the saw and restart"), in
+# plain words; empty when the way to the recommended speed is clear (free text).
+string crossing
