@@ -3,14 +3,155 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import difflib
 import json
+import math
+import os
+import re
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, TextIO
 
-from .errors import DiskFlutterError
+import numpy as np
+
+from .errors import ConfigError, DiskFlutterError, UsageError
 from .vocabulary import SCENARIO_NAMES
+
+#: Figure formats ``map --plot`` writes (matplotlib's, by the file's suffix).
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+#: The simulator's probe sampling rates (Hz) the command line accepts.
+SAMPLE_RATE_RANGE_HZ = (1000.0, 100_000.0)
+#: The first four bytes of every MCAP file.
+MCAP_MAGIC = b"\x89MCA"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage block): ``prog: error: ... (see --help)``."""
+
+    def error(self, message: str) -> Any:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _number(text: str, flag: str, lo: float, hi: float = math.inf, lo_open: bool = False) -> float:
+    """``text`` as a finite number in [lo, hi] (``lo_open``: > lo), else a UsageError."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{flag} {text}: not a number") from None
+    low_ok = v > lo if lo_open else v >= lo
+    if not math.isfinite(v) or not low_ok or v > hi:
+        low = f"> {lo:g}" if lo_open else f">= {lo:g}"
+        rng = low if math.isinf(hi) else f"{low} and <= {hi:g}"
+        raise UsageError(f"{flag} {text}: must be a finite number {rng}")
+    return v
+
+
+def _type(
+    flag: str, lo: float, hi: float = math.inf, lo_open: bool = False
+) -> Callable[[str], float]:
+    """argparse type for ``flag``: a finite number in range (see :func:`_number`)."""
+
+    def convert(text: str) -> float:
+        try:
+            return _number(text, flag, lo, hi, lo_open)
+        except UsageError as exc:
+            why = str(exc).split(": ", 1)[1]
+            raise argparse.ArgumentTypeError(f"invalid value {text!r}: {why}") from None
+
+    convert.__name__ = "number"
+    return convert
+
+
+def _writable_file(flag: str, path: str | None, suffixes: Sequence[str] = ()) -> None:
+    """A file ``flag`` will write: its folder exists and is a folder, it is no folder."""
+    if not path:
+        return
+    p = Path(path)
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise UsageError(
+            f"{flag} {path}: unsupported file type {p.suffix or '(none)'!r} "
+            f"(use {', '.join(suffixes)})"
+        )
+    if p.is_dir():
+        raise UsageError(f"{flag} {path}: is a folder, not a file")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or _is_pseudo_fs(parent):
+        raise UsageError(f"{flag} {path}: folder {parent} is not writable")
+
+
+def _is_pseudo_fs(p: Path) -> bool:
+    """/proc, /sys: folders nothing can be written into (even as root)."""
+    top = p.resolve().parts[1:2]
+    return top in (("proc",), ("sys",))
+
+
+def _output_folder(flag: str, path: str | None) -> None:
+    """A folder ``flag`` will create or fill: not a file; its parent exists and is writable."""
+    if not path:
+        return
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"{flag} {path}: is a file, not a folder")
+    parent = p if p.is_dir() else (p.parent if str(p.parent) else Path("."))
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or _is_pseudo_fs(parent):
+        raise UsageError(f"{flag} {path}: folder {parent} is not writable")
+
+
+def _bag_output(flag: str, path: str, force: bool) -> None:
+    """A bag to write (x.mcap or a bag folder): the folder it goes into exists, and it does
+    not exist yet unless ``force`` (a bare .mcap only: a bag folder is never replaced)."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: folder {parent} does not exist (create it first)")
+    if not os.access(parent, os.W_OK | os.X_OK) or _is_pseudo_fs(parent):
+        raise UsageError(f"{flag} {path}: folder {parent} is not writable")
+    if p.suffix == ".mcap":
+        if p.is_dir():
+            raise UsageError(f"{flag} {path}: is a folder, not an .mcap file")
+        if p.exists() and not force:
+            raise UsageError(f"{flag} {path}: exists already (--force replaces it)")
+    elif p.exists() and (not p.is_dir() or any(p.iterdir())):
+        raise UsageError(f"{flag} {path}: exists already and is not an empty folder")
+
+
+def _bag_input(path: str) -> None:
+    """A bag to read: exists; a file must be an MCAP file (a folder is a rosbag2 bag)."""
+    p = Path(path)
+    if not p.exists():
+        raise UsageError(f"BAG {path}: no such file or folder")
+    if p.is_file():
+        try:
+            with p.open("rb") as f:
+                head = f.read(len(MCAP_MAGIC))
+        except OSError as exc:
+            raise UsageError(f"BAG {path}: cannot be read ({exc.strerror or exc})") from None
+        if head != MCAP_MAGIC:
+            raise UsageError(f"BAG {path}: not an MCAP file (a bag is x.mcap or a bag folder)")
+
+
+def friendly(exc: DiskFlutterError) -> str:
+    """The one-line text of ``exc`` for a person: no internal names, the nearest key
+    suggested for an unknown one."""
+    if isinstance(exc, ConfigError):
+        m = re.match(r"unknown (key|section) \(known: \[(.*)\]\)$", exc.reason)
+        if m:
+            known = [k.strip().strip("'\"") for k in m.group(2).split(",")]
+            known = [k for k in known if k and not k.startswith("_")]
+            name = exc.field.rsplit(".", 1)[-1]
+            near = difflib.get_close_matches(name, known, n=1, cutoff=0.5)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            return f"{exc.field}: unknown {m.group(1)}{hint} (known: {', '.join(known)})"
+        if exc.value is None and exc.reason.startswith("missing"):
+            return f"{exc.field}: {exc.reason}"
+    return str(exc)
 
 
 class ProgressBar:
@@ -104,20 +245,36 @@ def _summary(fmap: Any, out: TextIO, seconds: float) -> None:
         )
     if not fmap.zones:
         out.write("  none in range\n")
+    out.write(interlacing_line(fmap) + "\n")
+    for w in fmap.warnings:
+        out.write(f"warning: {w}\n")
+
+
+def interlacing_line(fmap: Any) -> str:
+    """The interlacing check (2018) in words; on a disk with a free rigid motion (critical
+    at every speed) it says why the bound tells nothing there."""
     i = fmap.interlacing
     first = "none in range" if i.first_critical_rpm is None else f"{i.first_critical_rpm:.1f} rpm"
     bound = "beyond range" if i.bound_rpm is None else f"{i.bound_rpm:.1f} rpm"
-    out.write(
+    line = (
         f"Interlacing (2018): first critical {first} <= bound {bound} "
-        f"({i.constraints} point constraints): {'holds' if i.holds else 'VIOLATED'}\n"
+        f"({i.constraints} point constraints): {'holds' if i.holds else 'VIOLATED'}"
     )
-    for w in fmap.warnings:
-        out.write(f"warning: {w}\n")
+    free = i.first_critical_rpm is not None and i.first_critical_rpm < 0.5
+    if free:
+        line += (
+            " -- not informative here: the disk keeps a free rigid-body motion (axial "
+            "translation or tilt, zero stiffness), which is critical at every speed, so the "
+            "first critical speed and the bound are both 0 rpm; add or move guides to hold it"
+        )
+    return line
 
 
 def cmd_map(args: argparse.Namespace) -> int:
     from .solver.analysis import compute_map
 
+    _writable_file("--out", args.out)
+    _writable_file("--plot", args.plot, PLOT_SUFFIXES)
     model = load_model(args, args.rpm_max)
     bar = ProgressBar(sys.stderr, sys.stderr.isatty() and not args.quiet, "flutter map")
     t0 = time.perf_counter()
@@ -143,12 +300,66 @@ def cmd_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def unique_labels(ms: Any, system: Any) -> list[str]:
+    """Labels of ``ms`` with each label given once.
+
+    Where guided mixtures read as the same mode, the one with the largest share of that
+    plate mode keeps the label; each other one is labelled by the strongest plate mode of
+    its own that no mode has taken yet (wave type by the solver's rule: ST for n = 0, FW
+    above n Omega, else RW or BW by the Krein energy sign), with its share in percent,
+    e.g. ``BW(4,0) 38%``; if every plate mode it contains is taken, ``FW(6,0) #2``.
+    """
+    from .solver.eigen import Wave, mode_label, mode_shares
+
+    labels = ms.labels()
+    s_max = int(system.dofs.s.max())
+    shares = mode_shares(system, ms.vectors)
+    by_label: dict[str, list[int]] = {}
+    for j, lab in enumerate(labels):
+        if not ms.zero_mode[j]:
+            by_label.setdefault(lab, []).append(j)
+    out = list(labels)
+    taken = set(labels)
+
+    def label_of(j: int, key: int) -> str:
+        n, s = divmod(key, s_max + 1)
+        if n == 0:
+            wave = Wave.ST
+        elif ms.freq_hz[j] * 2 * math.pi > n * ms.speed_rad_s:
+            wave = Wave.FW
+        else:
+            wave = Wave.RW if ms.energy[j] < 0 else Wave.BW
+        return mode_label(wave, n, s)
+
+    for lab, js in by_label.items():
+        if len(js) < 2:
+            continue
+        key = int(ms.n[js[0]]) * (s_max + 1) + int(ms.s[js[0]])
+        keep = max(js, key=lambda j: shares[key, j])
+        extra = 1
+        for j in js:
+            if j == keep:
+                continue
+            total = float(shares[:, j].sum()) or 1.0
+            for k in np.argsort(-shares[:, j]):
+                alt = label_of(j, int(k))
+                if alt not in taken:
+                    out[j] = f"{alt} {100 * shares[k, j] / total:.0f}%"
+                    taken.add(alt)
+                    break
+            else:  # every plate mode it contains has its label: the family's next branch
+                extra += 1
+                out[j] = f"{lab} #{extra}"
+    return out
+
+
 def cmd_modes(args: argparse.Namespace) -> int:
     from .solver.eigen import mode_set, rad_s_from_rpm
     from .solver.system import assemble
 
     model = load_model(args)
-    ms = mode_set(assemble(model), rad_s_from_rpm(args.rpm))
+    system = assemble(model)
+    ms = mode_set(system, rad_s_from_rpm(args.rpm))
     rows = [
         {
             "label": lab,
@@ -160,7 +371,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
             "zero_mode": bool(z),
         }
         for lab, n, s, w, f, g, z in zip(
-            ms.labels(),
+            unique_labels(ms, system),
             ms.n,
             ms.s,
             ms.wave,
@@ -177,12 +388,12 @@ def cmd_modes(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         sys.stdout.write(f"{model.name} at {args.rpm:g} rpm\n")
-        sys.stdout.write(f"  {'mode':10s} {'freq (Hz)':>12s} {'growth (1/s)':>14s}\n")
+        sys.stdout.write(f"  {'mode':12s} {'freq (Hz)':>12s} {'growth (1/s)':>14s}\n")
         for r in rows:
             flag = "  UNSTABLE" if r["growth_rate_1_s"] > 1e-6 and not r["zero_mode"] else ""
             flag += "  (rigid-body, free)" if r["zero_mode"] else ""
             sys.stdout.write(
-                f"  {r['label']:10s} {r['freq_hz']:12.3f} {r['growth_rate_1_s']:14.4g}{flag}\n"
+                f"  {r['label']:12s} {r['freq_hz']:12.3f} {r['growth_rate_1_s']:14.4g}{flag}\n"
             )
     return 0
 
@@ -205,11 +416,28 @@ def cmd_sim(args: argparse.Namespace) -> int:
     import dataclasses
 
     from .sim import SimConfig, Simulator, build_scenario, load_profile, parse_profile
+    from .sim.probes import DEFAULT_PROBE_ANGLES_DEG
 
+    n_default = len(DEFAULT_PROBE_ANGLES_DEG)
+    if args.probes is not None and not 1 <= args.probes <= n_default:
+        raise UsageError(f"--probes {args.probes}: must be 1 to {n_default} (the default probes)")
+    if args.out:
+        _bag_output("--out", args.out, args.force)
+    if args.profile_file and not Path(args.profile_file).is_file():
+        raise UsageError(f"--profile-file {args.profile_file}: no such file")
     model = load_model(args)
-    fmap = _map_for(args, model)
+    profile = None
     if args.profile or args.profile_file:
         profile = parse_profile(args.profile) if args.profile else load_profile(args.profile_file)
+        top = model.speed.max_speed_rpm
+        if profile.max_rpm > top:
+            flag = "--profile" if args.profile else "--profile-file"
+            raise UsageError(
+                f"{flag}: {profile.max_rpm:g} rpm is above the disk's max speed {top:g} rpm "
+                "(speed.max_speed_rpm of the disk file)"
+            )
+    fmap = _map_for(args, model)
+    if profile is not None:
         scenario = None
         base = SimConfig()
     else:
@@ -224,12 +452,14 @@ def cmd_sim(args: argparse.Namespace) -> int:
     over: dict[str, Any] = {"start_ns": start_ns}
     if args.sample_rate_hz is not None:
         over["sample_rate_hz"] = args.sample_rate_hz
+        # The excitation is band-limited below Nyquist: at low rates the band shrinks with it.
+        over["excitation_bandwidth_hz"] = min(base.excitation_bandwidth_hz, args.sample_rate_hz / 2)
     config = dataclasses.replace(base, **over)
     probes = None
     if args.probes is not None:
         from .sim import default_probes
 
-        probes = default_probes(model)[: max(args.probes, 1)]
+        probes = default_probes(model)[: args.probes]
     sim = Simulator(model, probes=probes, config=config, seed=args.seed)
     name = scenario.name if scenario is not None else "profile"
     sys.stderr.write(
@@ -298,6 +528,8 @@ def replay_map(args: argparse.Namespace, bag: str) -> tuple[Any, str]:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     if args.republish:
+        for bag in args.bags:
+            _bag_input(bag)
         from .ros.republish import republish
 
         counts = republish(args.bags, args.speedup, args.ros_args)
@@ -308,12 +540,24 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from .replay import replay
     from .replay.report import write_report
 
+    for bag in args.bags:
+        _bag_input(bag)
+    _output_folder("--report", args.report)
+    for flag in ("map", "disk"):
+        path = getattr(args, flag, None)
+        if path and not Path(path).is_file():
+            raise UsageError(f"--{flag} {path}: no such file")
     fmap, source = replay_map(args, args.bags[0])
     t0 = time.perf_counter()
     result = replay(args.bags, fmap, map_source=source)
     wall = time.perf_counter() - t0
     if args.report:
-        page = write_report(result, fmap, args.report)
+        try:
+            page = write_report(result, fmap, args.report)
+        except OSError as exc:
+            raise UsageError(
+                f"--report {args.report}: cannot write the report ({exc.strerror or exc})"
+            ) from None
         sys.stderr.write(f"report written to {page}\n")
     if args.json:
         d = result.to_dict()
@@ -352,6 +596,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_record(args: argparse.Namespace) -> int:
     from .ros.recorder import run
 
+    _bag_output("--out", args.out, args.force)
+
     return int(run(args))
 
 
@@ -368,7 +614,7 @@ def cmd_monitor(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="disk-flutter",
         description="Flutter prediction and monitoring of guided splined circular saws.",
     )
@@ -376,7 +622,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("map", help="compute the flutter map (Campbell, critical speeds, zones)")
     _add_disk_flags(p)
-    p.add_argument("--rpm-max", type=float, metavar="R", help="top of the speed range (rpm)")
+    p.add_argument(
+        "--rpm-max",
+        type=_type("--rpm-max", 0.0, 1e5, lo_open=True),
+        metavar="R",
+        help="top of the speed range (rpm)",
+    )
     p.add_argument("--out", metavar="MAP_JSON", help="write the flutter map (JSON)")
     p.add_argument("--plot", metavar="PNG", help="write the Campbell diagram")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -385,7 +636,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("modes", help="eigenvalues at one speed, with labels")
     _add_disk_flags(p)
-    p.add_argument("--rpm", type=float, required=True, metavar="X", help="speed (rpm)")
+    p.add_argument(
+        "--rpm", type=_type("--rpm", 0.0, 1e5), required=True, metavar="X", help="speed (rpm)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_modes)
 
@@ -406,13 +659,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     src.add_argument("--profile-file", metavar="FILE", help="speed profile file")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same bytes)")
-    p.add_argument("--sample-rate-hz", type=float, metavar="R", help="probe sampling rate")
-    p.add_argument("--probes", type=int, metavar="N", help="use the first N default probes")
+    p.add_argument(
+        "--sample-rate-hz",
+        type=_type("--sample-rate-hz", *SAMPLE_RATE_RANGE_HZ),
+        metavar="R",
+        help="probe sampling rate, 1000 to 100000 Hz",
+    )
+    p.add_argument("--probes", type=int, metavar="N", help="use the first N default probes (1-4)")
     out = p.add_mutually_exclusive_group(required=True)
     out.add_argument("--ros", action="store_true", help="publish live on the saw's topics")
     out.add_argument("--out", metavar="BAG", help="write a rosbag2 MCAP bag (x.mcap or a dir)")
     p.add_argument("--force", action="store_true", help="overwrite an existing bag")
-    p.add_argument("--speedup", type=float, default=1.0, help="live pace (x real time)")
+    p.add_argument(
+        "--speedup",
+        type=_type("--speedup", 0.0, lo_open=True),
+        default=1.0,
+        help="live pace (x real time, > 0)",
+    )
     p.add_argument(
         "--wait-for-subscribers",
         type=_count,
@@ -438,7 +701,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="play the bag onto the live topics with /clock instead",
     )
-    p.add_argument("--speedup", type=float, default=1.0, help="republish pace (x real time)")
+    p.add_argument(
+        "--speedup",
+        type=_type("--speedup", 0.0, lo_open=True),
+        default=1.0,
+        help="republish pace (x real time, > 0)",
+    )
     p.set_defaults(func=cmd_replay, takes_ros_args=True)
 
     p = sub.add_parser(
@@ -489,16 +757,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``disk-flutter``: everything from ``--ros-args`` on is rclpy's (for the commands that
+    run ROS); any other argument the command does not know is an error."""
     parser = build_parser()
-    args, extra = parser.parse_known_args(argv)
-    if extra and not getattr(args, "takes_ros_args", False):
-        parser.error(f"unrecognized arguments: {' '.join(extra)}")
-    args.ros_args = extra
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    args = parser.parse_args(argv[:cut])
+    ros_args = argv[cut:]
+    if ros_args and not getattr(args, "takes_ros_args", False):
+        parser.error(f"{args.command} takes no --ros-args")
+    args.ros_args = ros_args
     try:
         return int(args.func(args))
     except DiskFlutterError as exc:
-        sys.stderr.write(f"disk-flutter {args.command}: error: {exc}\n")
+        sys.stderr.write(f"disk-flutter {args.command}: error: {friendly(exc)}\n")
         return 2
+    except BrokenPipeError:  # the output's reader went away (e.g. `| head`)
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - no flush error at exit
+        return 0
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130

@@ -24,6 +24,10 @@ class ConfigError(DiskFlutterError, ValueError):
         super().__init__(f"{field} = {value!r}: {reason}")
 
 
+class UsageError(DiskFlutterError, ValueError):
+    """A command-line argument is wrong (the message names the flag and the value)."""
+
+
 class DiskFileError(DiskFlutterError, OSError):
     """A disk description file cannot be read or parsed."""
 

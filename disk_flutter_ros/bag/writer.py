@@ -149,7 +149,7 @@ class BagWriter:
             self.bag_dir: Path | None = None
             self.mcap_path = p
             if p.exists() and not overwrite:
-                raise BagExistsError("exists already (overwrite=True replaces it)", p)
+                raise BagExistsError("exists already (--force replaces it)", p)
             if p.parent and not p.parent.exists():
                 p.parent.mkdir(parents=True)
         else:
