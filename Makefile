@@ -54,6 +54,7 @@ bags: install
 	    --out bags/$$s.mcap --force; done
 	$(VENV)/bin/disk-flutter sim --scenario lock-in --probes 1 --sample-rate-hz 10000 --seed 1 \
 	  --out bags/lock-in.mcap --force
+	$(VPY) -m disk_flutter_ros.replay.bagtable bags/README.md
 
 clean:
 	rm -rf $(VENV) build $(OUT)

@@ -204,7 +204,13 @@ def _assessment(k: int, state: str, rng) -> SimpleNamespace:
         message=f"state {state}",
         amplitude_m=3e-5 if k == SPIKE_AT else 1e-6,
         recommendation=SimpleNamespace(
-            recommended_rpm=speed, direction="hold", stop_recommended=False, reason=""
+            recommended_rpm=speed,
+            direction=0,
+            stop_recommended=False,
+            reason="",
+            window_start_rpm=0.0,
+            window_end_rpm=3000.0,
+            crossing="",
         ),
         in_zone=False,
         zone_label="",
@@ -285,3 +291,36 @@ def _check_rows(t_s: list[float], speed_rpm: list[float], merged: list[int]) -> 
     np.testing.assert_allclose(t, 0.1 * mid, rtol=1e-9, atol=1e-9)
     known = start >= 50  # rows without an update before the first speed
     np.testing.assert_allclose(np.asarray(speed_rpm)[known], 1000.0 + 0.01 * mid[known])
+
+
+def test_report_summary_first_advice_on_change_and_words_not_codes(bag_map, tmp_path):
+    import re
+
+    from disk_flutter_ros.replay.report import summary_line, write_report
+
+    result = replay([BAGS / "runup-through-zone.mcap"], bag_map)
+    line = summary_line(result)
+    peak_um = max(a for a in result.timeline.amplitude_m if a == a) * 1e6
+    assert line.startswith("1 zone entered, worst FLUTTER, peak ")
+    assert f"peak {peak_um:.0f} µm" in line and "no lock-in" in line
+    # Recommendations only on a change of advice: far fewer than the updates, and no two
+    # neighbours alike.
+    recs = result.recommendations
+    assert 1 <= len(recs) <= 10 < len(result.timeline.t_s)
+    keys = [(r["direction"], r["recommended_rpm"], r["crossing"]) for r in recs]
+    assert all(a != b for a, b in zip(keys, keys[1:], strict=False))
+    page = write_report(result, bag_map, tmp_path / "r").read_text()
+    body = page.split("<body>", 1)[1]
+    first = re.sub(r"<[^>]+>", " ", body).split()
+    assert " ".join(first[:8]).startswith("Flutter replay report 1 zone entered, worst FLUTTER")
+    # The state, zone, lock-in and advice tables: words, no raw level / direction codes.
+    part = page.split("<h2>State timeline", 1)[1].split("<h2>Measured", 1)[0]
+    cells = re.findall(r"<td>([^<]*)</td>", part)
+    assert cells and "False" not in cells and "True" not in cells
+    assert not any(c in ("-1", "0", "1", "2", "3") for c in cells)
+    assert "lower to 2339 rpm" in page
+    locked = replay([BAGS / "lock-in.mcap"], bag_map)
+    assert locked.lockins
+    zone = locked.lockins[0]["zone"]
+    assert any(z["zone"] == zone and z["max_state"] == "LOCKED_IN" for z in locked.zones_entered)
+    assert "1 lock-in" in summary_line(locked)

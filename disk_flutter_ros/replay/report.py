@@ -7,8 +7,56 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ..monitor import MonitorConfig
 from ..solver.flutter_map import FlutterMap
-from .run import ReplayResult
+from ..vocabulary import State
+from .run import _SEVERITY, ReplayResult
+
+#: Words for the alarm levels and the advice directions (the report shows no raw codes).
+LEVEL_WORDS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+DIRECTION_WORDS = {-1: "lower", 0: "stay", 1: "raise"}
+
+
+def summary_line(result: ReplayResult) -> str:
+    """One line: zones entered, the worst state, the peak amplitude, lock-ins, faults, and
+    how the run ended, e.g. ``1 zone entered, worst FLUTTER, peak 450 µm, no lock-in``."""
+    states = [State(e["state"]) for e in result.events]
+    n_zones = len(result.zones_entered)
+    parts = [f"{n_zones} zone{'s' if n_zones != 1 else ''} entered"]
+    rated = [st for st in states if st in _SEVERITY]
+    worst = max(rated, key=lambda st: _SEVERITY[st]) if rated else None
+    parts.append(f"worst {worst.value}" if worst is not None else "no assessment")
+    peak = result.peak_amplitude_m
+    parts.append(f"peak {peak * 1e6:.0f} µm" if peak == peak else "no vibration measured")
+    n_lock = len(result.lockins)
+    parts.append("no lock-in" if not n_lock else f"{n_lock} lock-in{'s' if n_lock > 1 else ''}")
+    n_fault = states.count(State.SENSOR_FAULT)
+    if n_fault:
+        parts.append(f"{n_fault} sensor-fault period{'s' if n_fault > 1 else ''}")
+    if result.events:
+        last = result.events[-1]
+        rpm = last.get("speed_rpm")
+        at = f" at {rpm:.0f} rpm" if isinstance(rpm, float) else ""
+        parts.append(f"ends {last['state']}{at}")
+    if result.errors:
+        parts.append(f"{len(result.errors)} bag error{'s' if len(result.errors) > 1 else ''}")
+    return ", ".join(parts)
+
+
+def _advice(r: dict[str, Any]) -> str:
+    """A recommendation row in words: ``lower to 2339 rpm`` / ``stay (window 2016-2339 rpm)``."""
+    if r.get("stop_recommended"):
+        return "stop the saw"
+    rpm = r.get("recommended_rpm")
+    if rpm is None:
+        return "none (speed unknown)"
+    d = int(r.get("direction", 0))
+    if d == 0:
+        lo, hi = r.get("window_start_rpm"), r.get("window_end_rpm")
+        window = f" (window {lo:.0f}-{hi:.0f} rpm)" if lo is not None and hi is not None else ""
+        return f"stay{window}"
+    return f"{DIRECTION_WORDS.get(d, '?')} to {rpm:.0f} rpm"
+
 
 FIGURES = {
     "campbell_overlay.png": "Measured spectra vs speed with the predicted lines and zones",
@@ -17,30 +65,75 @@ FIGURES = {
 }
 
 
+#: Column headings in words (units in brackets).
+_HEADINGS = {
+    "t_s": "time (s)",
+    "speed_rpm": "speed (rpm)",
+    "state": "state",
+    "level_words": "level",
+    "message": "message",
+    "zone": "zone",
+    "t_enter_s": "entered (s)",
+    "t_leave_s": "left (s)",
+    "max_state": "worst state",
+    "freq_hz": "frequency (Hz)",
+    "advice": "advice",
+    "crossing": "on the way",
+    "reason": "why",
+    "line": "predicted line",
+    "matches": "matches",
+    "mean_error_hz": "mean error (Hz)",
+    "rms_error_hz": "rms error (Hz)",
+    "topic": "topic",
+    "present": "present",
+    "analysed": "analysed",
+}
+
+
 def _table(rows: list[dict[str, Any]], columns: list[str]) -> str:
     if not rows:
         return "<p>none</p>"
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
+    head = "".join(f"<th>{html.escape(_HEADINGS.get(c, c))}</th>" for c in columns)
     body = []
     for r in rows:
         cells = []
         for c in columns:
             v = r.get(c)
-            text = f"{v:.2f}" if isinstance(v, float) else ("" if v is None else str(v))
+            if isinstance(v, bool):
+                text = "yes" if v else ""
+            elif isinstance(v, float):
+                text = f"{v:.1f}" if c.endswith("_rpm") else f"{v:.2f}"
+            else:
+                text = "" if v is None else str(v)
             cells.append(f"<td>{html.escape(text)}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table><tr>{head}</tr>{''.join(body)}</table>"
 
 
-def write_report(result: ReplayResult, fmap: FlutterMap, folder: str | Path) -> Path:
-    """Write ``index.html``, the PNG figures and ``replay.json``; returns the HTML path."""
+def write_report(
+    result: ReplayResult,
+    fmap: FlutterMap,
+    folder: str | Path,
+    config: MonitorConfig | None = None,
+) -> Path:
+    """Write ``index.html``, the PNG figures and ``replay.json``; returns the HTML path.
+
+    ``config``: the monitor settings of the replay (its alarm thresholds are drawn on the
+    envelope); the defaults if omitted.
+    """
     from ..plots.replay import plot_campbell_overlay, plot_envelope, plot_timeline
 
+    cfg = config if config is not None else MonitorConfig()
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     plot_campbell_overlay(result, fmap, out / "campbell_overlay.png")
-    plot_timeline(result, out / "timeline.png")
-    plot_envelope(result, out / "envelope.png")
+    plot_timeline(result, fmap, out / "timeline.png")
+    plot_envelope(result, out / "envelope.png", cfg)
+    events = [
+        {**ev, "level_words": LEVEL_WORDS.get(int(ev["level"]), str(ev["level"]))}
+        for ev in result.events
+    ]
+    recs = [{**r, "advice": _advice(r)} for r in result.recommendations]
     (out / "replay.json").write_text(json.dumps(result.to_dict(), indent=1) + "\n")
     counts = [
         {"topic": t, "present": c["present"], "analysed": c["analysed"]}
@@ -61,21 +154,20 @@ body {{ font-family: sans-serif; margin: 2em; max-width: 1100px; }}
 table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }}
 td, th {{ border: 1px solid #ccc; padding: 3px 8px; text-align: left; }}
 img {{ max-width: 100%; }} figure {{ margin: 1em 0; }}
+.summary {{ font-size: 1.15em; padding: 0.4em 0.6em; background: #f3f3f3; }}
 </style></head><body>
 <h1>Flutter replay report</h1>
+<p class="summary"><b>{e(summary_line(result))}</b></p>
 <p>Bags: {e(", ".join(result.bags))}<br>Map: {e(result.map_source)} ({e(fmap.model.name)})<br>
 Duration: {result.duration_s:.1f} s of bag time</p>
 <h2>Figures</h2>{figures}
-<h2>State timeline</h2>{_table(result.events, ["t_s", "state", "level", "speed_rpm", "message"])}
+<h2>State timeline</h2>{_table(events, ["t_s", "state", "level_words", "speed_rpm", "message"])}
 <h2>Zones entered</h2>{
         _table(result.zones_entered, ["zone", "t_enter_s", "t_leave_s", "max_state"])
     }
-<h2>Lock-ins</h2>{_table(result.lockins, ["t_s", "freq_hz", "speed_rpm"])}
-<h2>Recommendations</h2>{
-        _table(
-            result.recommendations,
-            ["t_s", "recommended_rpm", "direction", "stop_recommended", "reason"],
-        )
+<h2>Lock-ins</h2>{_table(result.lockins, ["t_s", "zone", "freq_hz", "speed_rpm"])}
+<h2>Recommendations (each change of advice)</h2>{
+        _table(recs, ["t_s", "advice", "crossing", "reason"])
     }
 <h2>Measured vs predicted frequencies</h2>{
         _table(result.frequencies, ["line", "matches", "mean_error_hz", "rms_error_hz"])

@@ -88,6 +88,8 @@ class ReplayResult:
     timeline: Timeline = field(default_factory=Timeline)
     spectrogram: Spectrogram = field(default_factory=Spectrogram)
     ground_truth: dict[str, Any] | None = None
+    #: Largest amplitude (m) of the dominant component seen (NaN: none).
+    peak_amplitude_m: float = math.nan
 
     def state_sequence(self) -> list[str]:
         return [e["state"] for e in self.events]
@@ -128,7 +130,7 @@ class _Collector:
     def __init__(self, result: ReplayResult, t0_ns: int, fmap: FlutterMap) -> None:
         self.r, self.t0, self.fmap = result, t0_ns, fmap
         self.last_state: str | None = None
-        self.last_rec: tuple[float, int, bool] | None = None
+        self.last_rec: tuple[float | str, ...] | None = None
         self.zone_open: dict[str, Any] | None = None
         self.locked = False
         self.last_spectrum_end: int | None = None
@@ -145,6 +147,8 @@ class _Collector:
     def add(self, a: Assessment) -> None:
         r, t = self.r, self.t(a.stamp_ns)
         changed = a.state.value != self.last_state
+        if math.isfinite(a.amplitude_m) and not a.amplitude_m <= r.peak_amplitude_m:
+            r.peak_amplitude_m = a.amplitude_m
         self.timeline.append(
             {
                 "t_s": t,
@@ -168,7 +172,18 @@ class _Collector:
             )
             self.last_state = a.state.value
         rec = a.recommendation
-        key = (round(rec.recommended_rpm, 1), rec.direction, rec.stop_recommended)
+        # A change of advice, not of the speed it follows: "stay" in a window is one
+        # advice however the speed moves inside it.
+        key: tuple[float | str, ...] = (
+            (0.0, round(rec.window_start_rpm, 0), round(rec.window_end_rpm, 0))
+            if rec.direction == 0 and not rec.stop_recommended
+            else (
+                float(rec.direction),
+                round(rec.recommended_rpm, 0),
+                float(rec.stop_recommended),
+                rec.crossing,
+            )
+        )
         if key != self.last_rec:
             r.recommendations.append(
                 {
@@ -177,6 +192,9 @@ class _Collector:
                     "direction": rec.direction,
                     "stop_recommended": rec.stop_recommended,
                     "reason": rec.reason,
+                    "window_start_rpm": _num(rec.window_start_rpm),
+                    "window_end_rpm": _num(rec.window_end_rpm),
+                    "crossing": rec.crossing,
                 }
             )
             self.last_rec = key
