@@ -3,9 +3,9 @@ the committed table must be what the bags give today (issue 13)."""
 
 from __future__ import annotations
 
-from rosproc import REPO
-
 from disk_flutter_ros.replay import bagtable
+
+from rosproc import REPO
 
 README = REPO / "bags" / "README.md"
 

@@ -3,6 +3,7 @@ the live node fed by --republish against the offline replay."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -308,7 +309,7 @@ def test_report_summary_first_advice_on_change_and_words_not_codes(bag_map, tmp_
     recs = result.recommendations
     assert 1 <= len(recs) <= 10 < len(result.timeline.t_s)
     keys = [(r["direction"], r["recommended_rpm"], r["crossing"]) for r in recs]
-    assert all(a != b for a, b in zip(keys, keys[1:], strict=False))
+    assert all(a != b for a, b in itertools.pairwise(keys))
     page = write_report(result, bag_map, tmp_path / "r").read_text()
     body = page.split("<body>", 1)[1]
     first = re.sub(r"<[^>]+>", " ", body).split()
