@@ -18,7 +18,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from .errors import ConfigError, DiskFlutterError, UsageError
-from .vocabulary import SCENARIO_NAMES
+from .vocabulary import SCENARIO_NAMES, map_id
 
 #: Figure formats ``map --plot`` writes (matplotlib's, by the file's suffix).
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
@@ -504,6 +504,29 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_map_identity(path: str, fmap: Any, bag: str) -> None:
+    """``--map``: refuse a map of another disk than the one the bag records (its disk model,
+    or the map id of the monitor that recorded its status)."""
+    from .bag import PROJECT_METADATA, read_metadata
+    from .solver.flutter_map import model_hash
+    from .solver.model import DiskModel
+
+    mine = map_id(fmap.model_sha256)
+    try:
+        record = read_metadata(bag).get(PROJECT_METADATA, {})
+    except DiskFlutterError:
+        return
+    if "disk_model" not in record:
+        return
+    theirs = map_id(model_hash(DiskModel.from_dict(json.loads(record["disk_model"]))))
+    if theirs != mine:
+        raise UsageError(
+            f"--map {path}: map {mine} ({fmap.model.name!r}) is of another disk than the "
+            f"bag {bag} was recorded on (map {theirs}): MAP MISMATCH; leave out --map to "
+            "use the bag's own disk model"
+        )
+
+
 def replay_map(args: argparse.Namespace, bag: str) -> tuple[Any, str]:
     """The map for a replay: --map, --disk, the disk model in the bag, else the default."""
     from .bag import PROJECT_METADATA, read_metadata
@@ -513,7 +536,9 @@ def replay_map(args: argparse.Namespace, bag: str) -> tuple[Any, str]:
     from .solver.model import DiskModel
 
     if args.map:
-        return FlutterMap.load(args.map), f"map file {args.map}"
+        fmap = FlutterMap.load(args.map)
+        _check_map_identity(args.map, fmap, bag)
+        return fmap, f"map file {args.map} (map {map_id(fmap.model_sha256)})"
     if args.disk:
         return compute_map(load_disk(args.disk)), f"disk file {args.disk}"
     try:

@@ -170,3 +170,27 @@ def test_interlacing_on_a_disk_with_a_free_tilt_is_explained():
     guided = _cli("map", "--quiet")
     line = next(ln for ln in guided.stdout.splitlines() if ln.startswith("Interlacing"))
     assert "not informative" not in line
+
+
+def test_replay_map_of_another_disk_is_a_mismatch(tmp_path, monkeypatch, capsys, default_map):
+    from disk_flutter_ros.solver.analysis import compute_map
+    from disk_flutter_ros.solver.model import DiskModel
+
+    d = default_map.model.to_dict()
+    d["geometry"]["thickness_m"] = 1.8e-3
+    other = compute_map(DiskModel.from_dict(d))
+    other.save(tmp_path / "other.json")
+    default_map.save(tmp_path / "same.json")
+    _prepare(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(["replay", "b.mcap", "--map", "other.json"])
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    assert code == 2 and len((out + err).splitlines()) == 1, (out, err)
+    assert "MAP MISMATCH" in err and other.model_sha256[:16] in err
+    assert default_map.model_sha256[:16] in err
+    assert main(["replay", "b.mcap", "--map", "same.json"]) == 0
+    out, _ = capsys.readouterr()
+    assert f"(map {default_map.model_sha256[:16]})" in out.splitlines()[0]

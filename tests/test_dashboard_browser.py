@@ -174,19 +174,21 @@ def test_page_shows_markup_as_text_selects_saws_and_greys_out(page, default_map)
             # Markup in the data is shown as text, and nothing of it runs.
             reason = page.locator("#reason p")
             assert reason.nth(0).text_content() == evil
-            assert reason.nth(1).text_content() == "Safe speed: " + evil
+            assert reason.count() == 1  # the safe-speed reason is under the advice, once
+            assert page.text_content("#advice-reason") == evil
             assert page.locator("#reason img, #reason script, #indicator img").count() == 0
             assert page.locator("img").count() == 0
             assert page.evaluate("window.__pwned") is None
             assert evil[:40] in page.text_content("#indicator-saw")
-            assert page.text_content("#advice") == "Lower the speed to 2339 rpm"
-            assert page.text_content("#indicator-label") == "ERROR"
+            assert page.text_content("#advice") == "Lower by 339 rpm to 2339 rpm"
+            assert page.get_attribute("#indicator", "data-label") == "ERROR"
+            assert page.text_content("#headline") == "Blade flutter"
             tab2 = page.locator(f'button.saw-tab[data-ns="{ns2}"]')
             assert tab2.get_attribute("data-state") == "warn"
             # Select the other saw.
             tab2.click()
             page.wait_for_selector('#indicator[data-state="warn"]', timeout=5_000)
-            assert page.text_content("#indicator-state") == "APPROACHING"
+            assert page.text_content("#indicator-state") == "APPROACHING · WARN"
             assert page.text_content("#reason p") == "near a zone"
             assert tab2.get_attribute("aria-pressed") == "true"
             # No status for > 2 s: grey, with the reason.
@@ -203,6 +205,7 @@ def test_page_shows_markup_as_text_selects_saws_and_greys_out(page, default_map)
         page.wait_for_selector('#conn[data-conn="lost"]', timeout=10_000)
         assert page.get_attribute("#indicator", "data-state") == "stale"
         assert page.text_content("#indicator-state") == "NO CONNECTION"
+        assert page.get_attribute("#speed", "data-stale") == "true"
     finally:
         feeding.clear()
 
@@ -290,13 +293,13 @@ def test_end_to_end_red_in_the_zone_grey_when_stale_back_after_restart(
         # Inside the zone from t2 = 10 s on: red within ~30 s.
         _wait(page, "#indicator[data-state='error']", 30, logs)
         t_red = time.monotonic() - t_pub
-        assert page.text_content("#indicator-state") in ("FLUTTER", "LOCKED_IN")
+        assert page.text_content("#indicator-state").startswith(("FLUTTER", "LOCKED_IN"))
         assert page.get_attribute("#indicator", "class") == "indicator error"
         zone = next(z for z in default_map.flutter_zones if not z.open_start and not z.open_end)
         assert page.text_content("#speed") == f"{zone.peak_rpm:.0f} rpm"
         rec = page.text_content("#recommended")
         assert rec.endswith(" rpm") and not zone.start_rpm <= float(rec.split()[0]) <= zone.end_rpm
-        assert page.text_content("#advice").startswith(("Lower the speed", "Raise the speed"))
+        assert page.text_content("#advice").startswith(("Lower by", "Raise by"))
         assert "FLUTTER" in page.text_content("#reason")
         page.wait_for_timeout(1500)  # let the trail and the spectrum peaks build up
         page.screenshot(path=str(shot), full_page=True)
@@ -308,7 +311,7 @@ def test_end_to_end_red_in_the_zone_grey_when_stale_back_after_restart(
         t_stop = time.monotonic()
         _wait(page, "#indicator[data-state='stale']", 10, logs)
         t_grey = time.monotonic() - t_stop
-        assert page.text_content("#indicator-label") == "STALE"
+        assert page.get_attribute("#indicator", "data-label") == "STALE"
         page.screenshot(path=str(ARTIFACTS / "dashboard_stale.png"), full_page=True)
 
         # The node goes away: still grey, and the page says no status arrives.
@@ -332,3 +335,152 @@ def test_end_to_end_red_in_the_zone_grey_when_stale_back_after_restart(
     assert shot.stat().st_size > 10_000
     if shutil.which("file"):
         assert "PNG" in subprocess.run(["file", str(shot)], capture_output=True, text=True).stdout
+
+
+DOCS = REPO / "docs" / "dashboard"
+
+
+def _safe(rec, direction, reason, crossing=""):
+    return {
+        "recommended_rpm": rec,
+        "window_start_rpm": 2016.0,
+        "window_end_rpm": 2339.0,
+        "direction": direction,
+        "stop_recommended": False,
+        "reason": reason,
+        "crossing": crossing,
+    }
+
+
+def test_stale_values_greyed_map_mismatch_and_a_screenshot_of_each_state(page, default_map):
+    """Each state as the operator sees it (screenshots in docs/dashboard/), the old values
+    of a blind node greyed with their age, and a map of another disk shown as a fault."""
+    from disk_flutter_ros.dashboard.server import make_app
+    from disk_flutter_ros.dashboard.viewmodel import DashboardHub, campbell_view
+    from disk_flutter_ros.vocabulary import map_id
+
+    mine = map_id(default_map.model_sha256)
+    hub = DashboardHub(["/saw1"], map_id=mine)
+    scene = {"status": None, "safe": None, "speed": None}
+    feeding = threading.Event()
+    feeding.set()
+
+    def feed():
+        while feeding.is_set():
+            now = time.monotonic()
+            if scene["status"] is not None:
+                hub.on_status("/saw1", scene["status"], now)
+            if scene["safe"] is not None:
+                hub.on_safe_speed("/saw1", scene["safe"], now)
+            if scene["speed"] is not None:
+                hub.on_speed("/saw1", scene["speed"], now)
+                hub.on_diagnostic(
+                    2, "/saw1/flutter_monitor", (scene["status"] or {}).get("message", ""), now
+                )
+            time.sleep(0.1)
+
+    def show(state, speed, message, safe, dom=6.4, **extra):
+        st = status(state, message=message, speed=speed, dom=dom)
+        st.update(map_id=mine, matched_line="RW(2,0)", matched_line_freq_hz=6.42)
+        st.update(amplitude_m=4.6e-4 if state in ("FLUTTER", "LOCKED_IN") else 2e-5)
+        st.update(extra)
+        scene.update(status=st, safe=safe, speed=speed)
+
+    DOCS.mkdir(parents=True, exist_ok=True)
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    stay = _safe(2200.0, 0, "2200 rpm is in the stable window 2016-2339 rpm: stay")
+    down = _safe(
+        2339.0,
+        -1,
+        "2456 rpm is inside flutter zone RW(2,0)+ST(0,0) 2417-2474 rpm; the nearest stable "
+        "speed is 2339 rpm (117 rpm below, window 2016-2339 rpm)",
+        "on the way: critical speed 2384 rpm; no stable speed short of it: pass quickly with "
+        "no feed, or stop the saw and restart",
+    )
+    scenes = [
+        ("ok", "OK", 2200.0, "OK at 2200 rpm: 217 rpm from the nearest zone.", stay, 33.0),
+        ("approaching", "APPROACHING", 2390.0,
+         "APPROACHING flutter zone RW(2,0)+ST(0,0) 2417-2474 rpm: 2390 rpm is 27 rpm below "
+         "it: lower the speed to 2339 rpm.", _safe(2339.0, -1, "27 rpm below the zone"), 6.9),
+        ("flutter", "FLUTTER", 2456.0,
+         "FLUTTER at 2456 rpm in zone RW(2,0)+ST(0,0) 2417-2474 rpm: 6.4 Hz component "
+         "growing at 0.45 1/s (460 µm): lower the speed to 2339 rpm now.", down, 6.4),
+        ("sensor_fault", "SENSOR_FAULT", 2200.0,
+         "SENSOR FAULT: probe p1: flat line (std 0 m over 0.50 s). Flutter monitoring is "
+         "unreliable: check that sensor, its cable and its settings.", stay, 33.0),
+    ]  # fmt: skip
+    server = ServerThread(make_app(hub, campbell_view(default_map)))
+    try:
+        with server:
+            page.goto(server.url + "#/saw1")
+            for name, state, speed, message, safe, dom in scenes:
+                show(state, speed, message, safe, dom=dom)
+                want = {"OK": "ok", "APPROACHING": "warn", "FLUTTER": "error"}.get(state, "fault")
+                page.wait_for_selector(f'#indicator[data-state="{want}"]', timeout=5_000)
+                page.wait_for_timeout(400)
+                page.screenshot(path=str(DOCS / f"{name}.png"), full_page=True)
+            assert page.text_content("#headline") == "Sensor fault: monitoring unreliable"
+            # A sensor fault is not flutter's red.
+            fault_bg = page.eval_on_selector(
+                "#indicator", "e => getComputedStyle(e).backgroundColor"
+            )
+            show("FLUTTER", 2456.0, scenes[2][3], down)
+            page.wait_for_selector('#indicator[data-state="error"]', timeout=5_000)
+            flutter_bg = page.eval_on_selector(
+                "#indicator", "e => getComputedStyle(e).backgroundColor"
+            )
+            assert fault_bg != flutter_bg
+            # The biggest number is the recommended speed, with direction and change.
+            assert page.text_content("#recommended") == "2339 rpm"
+            assert page.text_content("#advice") == "Lower by 117 rpm to 2339 rpm"
+            assert "critical speed 2384 rpm" in page.text_content("#crossing")
+            sizes = page.evaluate(
+                """() => [...document.querySelectorAll('#status-panel *')]
+                   .filter(e => e.textContent.trim() && e.children.length === 0)
+                   .map(e => [e.id, parseFloat(getComputedStyle(e).fontSize)])"""
+            )
+            numbers = {i: f for i, f in sizes if i in ("recommended", "speed")}
+            assert numbers["recommended"] == max(f for i, f in sizes if i != "headline")
+            # The same sentence is not repeated: the message once on the page.
+            assert page.text_content("#status-panel").count("6.4 Hz component growing") == 1
+            assert "reflected wave" in page.text_content("#details")
+
+            # The saw stops: the node goes on publishing STALE with its last values.
+            show("STALE", 2456.0, "NO DATA: speed: no data for 3.0 s. The monitor is blind.",
+                 down)  # fmt: skip
+            scene["speed"] = None
+            page.wait_for_selector(
+                '#indicator[data-state="stale"][data-fresh="true"]', timeout=5_000
+            )
+            page.wait_for_timeout(2500)
+            assert page.get_attribute("#speed", "data-stale") == "true"
+            age = page.text_content("#speed .age")
+            assert age.endswith(" s old") and float(age.split()[0]) >= 2.0, age
+            assert page.get_attribute("#details", "data-stale") == "true"
+            assert "not live" in page.text_content("#details-age")
+            colour = page.eval_on_selector("#speed", "e => getComputedStyle(e).color")
+            assert colour == "rgb(156, 163, 175)"  # greyed
+            rows = page.text_content("#details")
+            assert "Measured values" in rows and "s old (the monitor has no current data)" in rows
+            page.screenshot(path=str(DOCS / "stale_values.png"), full_page=True)
+
+            # The node runs another disk's map: a fault, and nothing drawn on the diagram.
+            show("OK", 2200.0, scenes[0][3], stay, dom=33.0, map_id="0123456789abcdef")
+            scene["speed"] = 2200.0
+            page.wait_for_selector('#indicator[data-state="fault"]', timeout=5_000)
+            assert page.text_content("#indicator-state").startswith("MAP MISMATCH")
+            assert page.text_content("#headline") == "Wrong map on this display"
+            assert "0123456789abcdef" in page.text_content("#reason")
+            assert mine in page.text_content("#reason")
+            page.wait_for_timeout(400)
+            page.screenshot(path=str(DOCS / "map_mismatch.png"), full_page=True)
+
+            # No status at all any more: grey, "no status".
+            scene.update(status=None, safe=None, speed=None)
+            page.wait_for_selector('#indicator[data-fresh="false"]', timeout=6_000)
+            assert "No flutter status for" in page.text_content("#reason")
+            page.screenshot(path=str(DOCS / "no_status.png"), full_page=True)
+    finally:
+        feeding.clear()
+        feeder.join(5)

@@ -60,7 +60,7 @@ EXPECTED = {
     State.RESONANCE: "warn",
     State.FLUTTER: "error",
     State.LOCKED_IN: "error",
-    State.SENSOR_FAULT: "error",
+    State.SENSOR_FAULT: "fault",  # a fault of the monitoring, not flutter: its own colour
     State.STALE: "stale",
 }
 
@@ -77,7 +77,9 @@ def test_every_state_maps_to_its_colour(state):
     assert v["indicator"] == EXPECTED[state]
     assert (
         v["label"]
-        == {"ok": "OK", "warn": "WARN", "error": "ERROR", "stale": "STALE"}[EXPECTED[state]]
+        == {"ok": "OK", "warn": "WARN", "error": "ERROR", "stale": "STALE", "fault": "FAULT"}[
+            EXPECTED[state]
+        ]
     )
     assert v["state"] == state.value
     assert v["fresh"] is True
@@ -122,7 +124,8 @@ def test_stale_after_two_seconds_without_status_then_back_on_restart():
     t.on_safe_speed(safe(-1, 2339.0), now=205.0)
     v = t.view(now=205.1)
     assert v["indicator"] == "stale" and v["fresh"] and v["state"] == "STALE"
-    assert v["advice"] == "Data stale; last advice: Lower the speed to 2339 rpm"
+    assert v["advice"] == "Data stale; last advice: Lower by 339 rpm to 2339 rpm"
+    assert v["speed_stale"] and v["details_stale"]  # the node's values are old: greyed
     t.on_status(status("OK"), now=206.0)
     assert t.view(now=206.2)["indicator"] == "ok"
 
@@ -141,8 +144,8 @@ def test_markup_is_passed_through_as_plain_text():
     t.on_safe_speed(safe(-1, 2339.0, reason=evil), now=1.0)
     v = t.view(now=1.1)
     # Unchanged (not escaped twice, not stripped): the page shows it with textContent.
-    assert v["reason"][0] == evil
-    assert v["reason"][1] == "Safe speed: " + evil
+    assert v["reason"] == [evil]  # the message once; the safe-speed reason under the advice
+    assert v["advice_reason"] == evil
     assert v["saw_id"] == evil[:100]
     assert v["details"][0][1].startswith(evil[:100])
     text = json.dumps(v, allow_nan=False)
@@ -192,8 +195,8 @@ def test_non_finite_numbers_become_none():
 @pytest.mark.parametrize(
     ("direction", "stop", "advice"),
     [
-        (-1, False, "Lower the speed to 2339 rpm"),
-        (1, False, "Raise the speed to 2339 rpm"),
+        (-1, False, "Lower by 339 rpm to 2339 rpm"),
+        (1, False, "Raise by 339 rpm to 2339 rpm"),
         (0, False, "Keep this speed"),
         (-1, True, "STOP THE SAW: no stable speed within the operating limits"),
     ],
@@ -207,7 +210,7 @@ def test_safe_speed_advice(direction, stop, advice):
     assert v["stop"] is stop
     assert v["recommended_rpm"] == 2339.0 and v["recommended_text"] == "2339 rpm"
     assert v["window_rpm"] == (1450.0, 2380.0) and v["window_text"] == "1450 – 2380 rpm"
-    assert v["reason"][-1] == "Safe speed: because"
+    assert v["advice_reason"] == "because" and "because" not in v["reason"]
 
 
 def test_old_safe_speed_is_not_shown():
@@ -334,3 +337,73 @@ def test_namespace_option():
     for bad in (["/saw 1"], ["/1saw"], ["/saw<script>"], [","]):
         with pytest.raises(ConfigError, match="--namespace"):
             namespaces(bad)
+
+
+def test_old_values_of_a_blind_node_are_greyed_with_their_age():
+    """The node keeps publishing (STALE) after the saw stopped: its status is fresh, its
+    values are not; they are marked stale with the age of the last live data."""
+    t = vm.SawTracker("/saw1")
+    t.on_status(status("OK", speed_rpm=2532.0, dominant_freq_hz=4.57), now=10.0)
+    t.on_speed(2532.0, now=10.0)
+    v = t.view(now=10.1)
+    assert v["live"] and not v["speed_stale"] and not v["details_stale"]
+    assert v["peaks"]["dominant"] == [2532.0, 4.57]
+    for k in range(1, 30):  # 29 s of STALE statuses at 1 Hz, no speed messages
+        t.on_status(status("STALE", speed_rpm=2532.0, dominant_freq_hz=4.57), now=10.0 + k)
+    v = t.view(now=39.0)
+    assert v["fresh"] and not v["live"] and v["indicator"] == "stale"
+    assert v["speed_text"] == "2532 rpm" and v["speed_stale"]
+    assert v["speed_age_text"] == "29.0 s old"
+    assert v["details_stale"] and v["details_age_text"] == "values 29.0 s old"
+    rows = dict(v["details"])
+    assert rows["Measured values"].startswith("29.0 s old")
+    assert rows["Last status"] == "0.0 s ago"
+    assert v["peaks"]["dominant"] is None  # no old operating point on the Campbell panel
+
+
+def test_map_of_another_disk_is_a_fault():
+    t = vm.SawTracker("/saw1", map_id="aaaaaaaaaaaaaaaa")
+    t.on_status(status("FLUTTER", map_id="aaaaaaaaaaaaaaaa"), now=1.0)
+    v = t.view(now=1.1)
+    assert v["indicator"] == "error" and not v["map_mismatch"] and v["zone"] is not None
+    t.on_status(status("OK", map_id="bbbbbbbbbbbbbbbb"), now=2.0)
+    v = t.view(now=2.1)
+    assert v["map_mismatch"] and v["indicator"] == "fault" and v["state"] == "MAP MISMATCH"
+    assert "bbbbbbbbbbbbbbbb" in v["reason"][0] and "aaaaaaaaaaaaaaaa" in v["reason"][0]
+    assert v["zone"] is None and v["peaks"]["dominant"] is None  # nothing drawn on it
+    # A node without a map id (older node) is not a mismatch.
+    t.on_status(status("OK", map_id=""), now=3.0)
+    assert not t.view(now=3.1)["map_mismatch"]
+
+
+def test_headline_in_words_state_once_and_no_sentence_repeated():
+    hub = vm.DashboardHub(["/saw1"])
+    hub.on_status("/saw1", status("OK"), now=1.0)
+    hub.on_safe_speed("/saw1", safe(0, 2000.0, reason="2000 rpm is in the stable window"), 1.0)
+    hub.on_diagnostic(0, "/saw1/flutter_monitor", "OK at 2000 rpm", now=1.0)
+    v = hub.snapshot(1.1)["saws"][0]
+    assert v["headline"] == "Running normally" and v["state_line"] == "OK"
+    texts = [*v["reason"], v["advice_reason"], v["diagnostic"]["message"]]
+    assert texts.count("OK at 2000 rpm") == 1 and v["diagnostic"]["message"] == ""
+    hub.on_status("/saw1", status("APPROACHING"), now=2.0)
+    hub.on_diagnostic(
+        1, "/saw1/flutter_monitor", "APPROACHING at 2000 rpm Node input: late.", now=2.0
+    )
+    v = hub.snapshot(2.1)["saws"][0]
+    assert v["state_line"] == "APPROACHING · WARN"
+    assert v["diagnostic"]["message"] == "Node input: late."
+
+
+def test_mode_labels_get_words():
+    assert vm.mode_words("RW(2,0)").startswith("reflected wave")
+    assert "2 nodal diameters" in vm.mode_words("RW(2,0)")
+    assert "1 nodal circle" in vm.mode_words("BW(3,1)")
+    assert vm.mode_words("ST(0,0)").startswith("umbrella")
+    assert vm.mode_words("runout") == ""
+    words = vm.zone_words("RW(2,0)+ST(0,0) 2417-2474 rpm")
+    assert words == "where the reflected wave meets the umbrella mode"
+    t = vm.SawTracker("/saw1")
+    t.on_status(status("FLUTTER", matched_line="RW(2,0)"), now=1.0)
+    rows = dict(t.view(now=1.1)["details"])
+    assert rows["Matched line"].startswith("RW(2,0) (predicted 33.00 Hz): reflected wave")
+    assert "where the reflected wave meets the umbrella mode" in rows["Nearest zone"]

@@ -111,6 +111,7 @@ async def _serve(app: Any, host: str, port: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``disk-flutter dashboard`` (``args.ros_args``: rclpy arguments)."""
+    from ..vocabulary import map_id
     from .bridge import RosBridge
     from .server import make_app
     from .viewmodel import DashboardHub, campbell_view
@@ -124,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
             "dashboard (it has no authentication)\n"
         )
     fmap = load_map(args)
-    hub = DashboardHub(ns)
+    hub = DashboardHub(ns, map_id=map_id(fmap.model_sha256))
     bridge = RosBridge(hub, getattr(args, "ros_args", None) or [])
     bridge.start()
     try:

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..vocabulary import STATE_LEVEL, Level, State
+from ..vocabulary import STATE_LEVEL, Level, State, map_id
 
 #: No flutter status for longer than this (s) and the saw is shown as STALE (grey).
 STALE_AFTER_S = 2.0
@@ -64,6 +64,7 @@ STATUS_FIELDS = (
     "amplitude_m",
     "locked_in",
     "message",
+    "map_id",
 )
 #: Fields copied from disk_flutter_msgs/SafeSpeed.
 SAFE_SPEED_FIELDS = (
@@ -75,6 +76,7 @@ SAFE_SPEED_FIELDS = (
     "direction",
     "stop_recommended",
     "reason",
+    "crossing",
 )
 
 
@@ -85,6 +87,8 @@ class Indicator(StrEnum):
     WARN = "warn"
     ERROR = "error"
     STALE = "stale"
+    #: A fault of the monitoring itself (a sensor, a wrong map): not flutter, not OK.
+    FAULT = "fault"
 
 
 LEVEL_INDICATOR: dict[Level, Indicator] = {
@@ -98,16 +102,24 @@ INDICATOR_LABEL: dict[Indicator, str] = {
     Indicator.WARN: "WARN",
     Indicator.ERROR: "ERROR",
     Indicator.STALE: "STALE",
+    Indicator.FAULT: "FAULT",
 }
-#: One line per state, for operators.
+#: The headline per state, in the words of the saw line (the biggest text on the page).
 HEADLINE: dict[State, str] = {
-    State.OK: "Running normally: no flutter",
+    State.OK: "Running normally",
     State.APPROACHING: "Close to an unstable speed",
-    State.RESONANCE: "Resonance near a critical speed",
-    State.FLUTTER: "FLUTTER: the blade is unstable",
-    State.LOCKED_IN: "LOCKED-IN FLUTTER: the vibration persists",
-    State.SENSOR_FAULT: "Sensor fault: the flutter monitoring is unreliable",
-    State.STALE: "No sensor data: the monitor is blind",
+    State.RESONANCE: "Resonance at a critical speed",
+    State.FLUTTER: "Blade flutter",
+    State.LOCKED_IN: "Blade flutter, locked in",
+    State.SENSOR_FAULT: "Sensor fault: monitoring unreliable",
+    State.STALE: "No sensor data: monitor blind",
+}
+#: Words for the wave types of a mode label such as ``RW(2,0)``.
+WAVE_WORDS = {
+    "FW": "forward travelling wave",
+    "BW": "backward travelling wave",
+    "RW": "reflected wave (a backward wave past its critical speed)",
+    "ST": "standing mode",
 }
 
 
@@ -121,7 +133,35 @@ def indicator_for(state: str) -> tuple[Indicator, str]:
         st = State(state)
     except ValueError:
         return Indicator.ERROR, f"Unknown state {state!r} from the monitor: treated as an error."
+    if st is State.SENSOR_FAULT:
+        return Indicator.FAULT, ""
     return LEVEL_INDICATOR[STATE_LEVEL[st]], ""
+
+
+def mode_words(label: str) -> str:
+    """Plain words for a mode label: ``RW(2,0)`` -> ``reflected wave (...), 2 nodal
+    diameters``; ``""`` when it is not one."""
+    import re
+
+    m = re.fullmatch(r"\s*(FW|BW|RW|ST)\((\d+),(\d+)\)\s*", label)
+    if not m:
+        return ""
+    wave, n, s_ = m.group(1), int(m.group(2)), int(m.group(3))
+    if wave == "ST" and n == 0 and s_ == 0:
+        return "umbrella mode (the whole rim moves together)"
+    parts = [WAVE_WORDS[wave], f"{n} nodal diameter{'s' if n != 1 else ''}"]
+    if s_:
+        parts.append(f"{s_} nodal circle{'s' if s_ != 1 else ''}")
+    return ", ".join(parts)
+
+
+def zone_words(zone_label: str) -> str:
+    """Plain words for a zone label ``A(n,s)+B(m,t) lo-hi rpm``: which waves meet."""
+    modes = zone_label.split(" ", 1)[0].split("+")
+    words = [w for w in (mode_words(m) for m in modes) if w]
+    if len(words) != 2:
+        return ""
+    return f"where the {words[0].split(' (')[0]} meets the {words[1].split(' (')[0]}"
 
 
 def num(x: Any) -> float | None:
@@ -201,7 +241,11 @@ class SawTracker:
 
     namespace: str
     stale_after_s: float = STALE_AFTER_S
+    #: Identity of the map this dashboard draws (vocabulary.map_id); "" = unknown.
+    map_id: str = ""
     status: _Stamped | None = None
+    #: When the last status with live data (any state but STALE) arrived.
+    live_t: float | None = None
     safe_speed: _Stamped | None = None
     speed: tuple[float, float] | None = None  # (t, rpm) of the last spindle_speed
     spectrum: tuple[float, float | None, list[tuple[float, float, float]]] | None = None
@@ -218,6 +262,8 @@ class SawTracker:
         rpm, freq = num(f["speed_rpm"]), num(f["dominant_freq_hz"])
         if rpm is not None and freq is not None and freq > 0.0:
             self.trail.append((now, rpm, freq))
+        if text(f["state"]) != State.STALE.value:
+            self.live_t = now
         cls, _ = indicator_for(text(f["state"]))
         self._record(cls, text(f["state"], 40), now)
 
@@ -264,6 +310,8 @@ class SawTracker:
         reason: list[str] = []
         age = None if st is None else max(now - st.t, 0.0)
         fresh = st is not None and age is not None and age <= self.stale_after_s
+        node_map = text(f.get("map_id"), 64)
+        mismatch = bool(fresh and self.map_id and node_map and node_map != self.map_id)
         if st is None:
             cls, state_label = Indicator.STALE, "NO STATUS"
             headline = "Waiting for the monitor"
@@ -290,23 +338,48 @@ class SawTracker:
                 reason.append(note)
             if text(f["message"]):
                 reason.append(text(f["message"]))
+        if mismatch:
+            # The drawing and the words would describe another disk than the node's.
+            cls, state_label = Indicator.FAULT, "MAP MISMATCH"
+            headline = "Wrong map on this display"
+            reason.insert(
+                0,
+                f"The monitor runs the map {node_map}, this dashboard shows the map "
+                f"{self.map_id}: its Campbell diagram and zones are of another disk. Restart "
+                "the dashboard with the monitor's map (--map). The monitor's state was "
+                f"{state or '?'}.",
+            )
         self._record(cls, state_label, now)
+
+        # Live data: the node's values are only current while its state is not STALE.
+        live = fresh and state != State.STALE.value
+        data_age = None if self.live_t is None else max(now - self.live_t, 0.0)
 
         ss = self.safe_speed
         safe = ss.fields if ss is not None and now - ss.t <= self.stale_after_s else None
-        advice, recommended, window = self._advice(safe if fresh else None)
-        if recommended is not None and cls is Indicator.STALE:  # blind node: advice from old data
-            advice = "Data stale; last advice: " + advice
-        if fresh and safe is not None and text(safe["reason"]):
-            reason.append("Safe speed: " + text(safe["reason"]))
-
-        speed = None
+        speed: float | None = None
+        speed_age: float | None = None
+        speed_stale = False
         if self.speed is not None and now - self.speed[0] <= self.stale_after_s:
             speed = self.speed[1]
         elif st is not None:
+            # The node's last speed: current only while the node has live data.
             speed = num(f["speed_rpm"])
-        dom = num(f["dominant_freq_hz"]) if fresh else None
+            if speed is not None and not live:
+                speed_stale = True
+                speed_age = max(now - self.speed[0], 0.0) if self.speed is not None else data_age
+                if speed_age is None:
+                    speed_age = age
+        advice, recommended, window = self._advice(safe if fresh else None, speed)
+        if recommended is not None and cls is Indicator.STALE:  # blind node: advice from old data
+            advice = "Data stale; last advice: " + advice
+        advice_reason = text(safe["reason"]) if fresh and safe is not None else ""
+        crossing = text(safe.get("crossing")) if fresh and safe is not None else ""
+
+        dom = num(f["dominant_freq_hz"]) if live and not mismatch else None
         status_rpm = num(f["speed_rpm"])
+        stale_values = st is not None and not live
+        values_age = data_age if data_age is not None else age
 
         return {
             "namespace": self.namespace,
@@ -314,22 +387,37 @@ class SawTracker:
             "indicator": cls.value,
             "label": INDICATOR_LABEL[cls],
             "state": state_label,
+            "state_line": state_label
+            if INDICATOR_LABEL[cls] == state_label
+            else f"{state_label} · {INDICATOR_LABEL[cls]}",
             "fresh": fresh,
+            "live": bool(live),
             "received": self.status_count,
             "age_s": None if age is None else round(age, 3),
+            "data_age_s": None if data_age is None else round(data_age, 3),
             "headline": headline,
             "advice": advice,
+            "advice_reason": advice_reason,
+            "crossing": crossing,
             "reason": reason,
             "speed_rpm": speed,
             "speed_text": fmt(speed, "rpm"),
+            "speed_stale": speed_stale,
+            "speed_age_text": f"{fmt_age(speed_age)} old" if speed_age is not None else "",
             "recommended_rpm": recommended,
             "recommended_text": fmt(recommended, "rpm"),
             "window_rpm": window,
             "window_text": ("—" if window is None else f"{window[0]:.0f} – {window[1]:.0f} rpm"),
             "stop": bool(safe is not None and fresh and safe["stop_recommended"] is True),
-            "zone": self._zone(f) if st is not None else None,
-            "details": self._details(f, st is not None, age),
-            "peaks": self._peaks(now, dom, status_rpm),
+            "zone": self._zone(f) if st is not None and not mismatch else None,
+            "map_mismatch": mismatch,
+            "map_id": node_map,
+            "details": self._details(f, st is not None, age, data_age, live),
+            "details_stale": bool(stale_values),
+            "details_age_text": ""
+            if not stale_values or values_age is None
+            else (f"values {fmt_age(values_age)} old"),
+            "peaks": self._peaks(now, dom, status_rpm if not mismatch else None),
             "history": [
                 {
                     "cls": s.cls.value,
@@ -342,8 +430,9 @@ class SawTracker:
         }
 
     def _advice(
-        self, safe: dict[str, Any] | None
+        self, safe: dict[str, Any] | None, speed: float | None = None
     ) -> tuple[str, float | None, tuple[float, float] | None]:
+        """The advice in words with the change, e.g. ``Lower by 117 rpm to 2339 rpm``."""
         if safe is None:
             return "", None, None
         rec = num(safe["recommended_rpm"])
@@ -354,10 +443,11 @@ class SawTracker:
             return "STOP THE SAW: no stable speed within the operating limits", rec, window
         if rec is None:
             return "No speed recommendation (speed unknown)", None, window
+        by = f" by {abs(rec - speed):.0f} rpm" if speed is not None else ""
         if direction is not None and direction < 0:
-            return f"Lower the speed to {rec:.0f} rpm", rec, window
+            return f"Lower{by} to {rec:.0f} rpm", rec, window
         if direction is not None and direction > 0:
-            return f"Raise the speed to {rec:.0f} rpm", rec, window
+            return f"Raise{by} to {rec:.0f} rpm", rec, window
         return "Keep this speed", rec, window
 
     @staticmethod
@@ -368,19 +458,37 @@ class SawTracker:
         return {"label": text(f["zone"], 100), "start_rpm": lo, "end_rpm": hi}
 
     @staticmethod
-    def _details(f: Mapping[str, Any], have: bool, age: float | None) -> list[list[str]]:
+    def _details(
+        f: Mapping[str, Any],
+        have: bool,
+        age: float | None,
+        data_age: float | None = None,
+        live: bool = True,
+    ) -> list[list[str]]:
         if not have:
             return []
         lo, hi = num(f["zone_start_rpm"]), num(f["zone_end_rpm"])
-        zone = text(f["zone"], 100) or "—"
+        zone_label = text(f["zone"], 100)
+        zone = zone_label or "—"
         if zone != "—" and lo is not None and hi is not None:
             zone += f" ({lo:.0f} – {hi:.0f} rpm)"
+        if zone_label and (words := zone_words(zone_label)):
+            zone += f": {words}"
         dist = num(f["distance_to_zone_rpm"])
         amp = num(f["amplitude_m"])
-        line = text(f["matched_line"], 100) or "none"
+        matched = text(f["matched_line"], 100)
+        line = matched or "none"
         lf = num(f["matched_line_freq_hz"])
         if line != "none" and lf is not None:
             line += f" (predicted {lf:.2f} Hz)"
+        if matched and (words := mode_words(matched)):
+            line += f": {words}"
+        if live:
+            data = "live"
+        elif data_age is None:
+            data = "no live data received yet"
+        else:
+            data = f"{fmt_age(data_age)} old (the monitor has no current data)"
         return [
             ["Nearest zone", zone],
             ["Distance to zone", fmt(dist, "rpm")],
@@ -389,7 +497,8 @@ class SawTracker:
             ["Growth rate", fmt(num(f["growth_rate_1_s"]), "1/s", 3)],
             ["Amplitude", "—" if amp is None else f"{amp * 1e6:.1f} µm"],
             ["Locked in", "yes" if f["locked_in"] is True else "no"],
-            ["Status age", "—" if age is None else fmt_age(age)],
+            ["Measured values", data],
+            ["Last status", "—" if age is None else f"{fmt_age(age)} ago"],
         ]
 
     def _peaks(self, now: float, dom: float | None, rpm: float | None) -> dict[str, Any]:
@@ -418,10 +527,16 @@ class SawTracker:
             cls = LEVEL_INDICATOR[Level(int(level))] if level is not None else Indicator.ERROR
         except ValueError:
             cls = Indicator.ERROR
+        # The status message is shown once (under "Why"): here only what /diagnostics
+        # adds to it (e.g. the node's input health).
+        message = text(d.fields["message"])
+        said = text(self.status.fields.get("message")) if self.status is not None else ""
+        extra = message[len(said) :].strip() if said and message.startswith(said) else message
         return {
             "indicator": cls.value,
+            "label": INDICATOR_LABEL[cls],
             "name": text(d.fields["name"], 200),
-            "message": text(d.fields["message"]),
+            "message": extra,
             "age_s": round(max(now - d.t, 0.0), 3),
         }
 
@@ -429,13 +544,16 @@ class SawTracker:
 class DashboardHub:
     """Thread-safe store of every saw's tracker: the ROS thread writes, the server reads."""
 
-    def __init__(self, namespaces: Iterable[str], stale_after_s: float = STALE_AFTER_S) -> None:
+    def __init__(
+        self, namespaces: Iterable[str], stale_after_s: float = STALE_AFTER_S, map_id: str = ""
+    ) -> None:
         self._lock = threading.Lock()
         self.namespaces = tuple(namespaces)
         if not self.namespaces:
             raise ValueError("namespaces: at least one saw namespace is needed")
         self.stale_after_s = stale_after_s
-        self._saws = {ns: SawTracker(ns, stale_after_s) for ns in self.namespaces}
+        self.map_id = map_id
+        self._saws = {ns: SawTracker(ns, stale_after_s, map_id) for ns in self.namespaces}
 
     def _saw(self, ns: str) -> SawTracker | None:
         return self._saws.get(ns)
@@ -544,6 +662,7 @@ def campbell_view(fmap: Any) -> dict[str, Any]:
     ]
     return {
         "disk": text(fmap.model.name, 200),
+        "map_id": map_id(fmap.model_sha256),
         "max_rpm": float(fmap.max_rpm),
         "freq_max_hz": nice_ceiling(fmax),
         "default_freq_max_hz": nice_ceiling(max(3.0 * zone_f, 20.0)),

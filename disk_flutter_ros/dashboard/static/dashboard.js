@@ -4,7 +4,7 @@
 "use strict";
 
 (function () {
-  const COLOURS = { ok: "#15803d", warn: "#f59e0b", error: "#dc2626", stale: "#6b7280" };
+  const COLOURS = { ok: "#15803d", warn: "#f59e0b", error: "#dc2626", stale: "#6b7280", fault: "#7c3aed" };
   const WAVE_COLOURS = { FW: "#2563eb", BW: "#16a34a", RW: "#9333ea", ST: "#9ca3af" };
   const HISTORY_WINDOW_S = 600;
 
@@ -139,16 +139,18 @@
   function shown(v) {
     // What the indicator shows: the view, or grey when the dashboard itself lost contact.
     if (!connectionOk()) {
+      const st = S.conn === "connecting" ? "CONNECTING" : "NO CONNECTION";
       return {
         indicator: "stale",
         label: "STALE",
-        state: S.conn === "connecting" ? "CONNECTING" : "NO CONNECTION",
+        state: st,
+        state_line: st,
         headline: "Dashboard connection lost: reconnecting…",
         fresh: false,
       };
     }
     if (!v) {
-      return { indicator: "stale", label: "STALE", state: "NO DATA", headline: "Waiting for data", fresh: false };
+      return { indicator: "stale", label: "STALE", state: "NO DATA", state_line: "NO DATA", headline: "Waiting for data", fresh: false };
     }
     return v;
   }
@@ -170,15 +172,17 @@
     }
     ind.dataset.fresh = String(Boolean(s.fresh));
     ind.dataset.alarm = s.state;
-    setText("indicator-label", s.label);
-    setText("indicator-state", s.state);
+    ind.dataset.label = s.label;
+    setText("indicator-state", s.state_line || s.state);
     setText("indicator-saw", v ? v.saw_id + " (" + v.namespace + ")" : S.selected || "");
     setText("headline", s.headline);
-    document.title = s.label + " · " + (S.selected || "") + " · Saw flutter monitor";
+    document.title = s.headline + " · " + (S.selected || "") + " · Saw flutter monitor";
     const live = v && connectionOk();
     setText("advice", live ? v.advice : "");
     $("advice").dataset.stop = String(Boolean(live && v.stop));
-    setText("speed", v ? v.speed_text : "—");
+    setText("crossing", live && v.crossing ? "On the way: " + v.crossing.replace(/^on the way: /, "") : "");
+    setText("advice-reason", live ? v.advice_reason || "" : "");
+    renderSpeed(v);
     setText("recommended", live ? v.recommended_text : "—");
     setText("window", live ? v.window_text : "—");
     renderReason(v);
@@ -187,6 +191,20 @@
     renderTransitions(v);
     drawCampbell(v, s);
     drawHistory(v);
+  }
+
+  function renderSpeed(v) {
+    const dd = $("speed");
+    const stale = Boolean(v && (v.speed_stale || !connectionOk()));
+    const txt = v ? v.speed_text : "—";
+    const age = v && v.speed_stale ? v.speed_age_text || "old" : (!connectionOk() && v ? "not live" : "");
+    const key = txt + "|" + age;
+    dd.dataset.stale = String(stale);
+    if (dd.dataset.key === key) return;
+    dd.dataset.key = key;
+    clear(dd);
+    dd.appendChild(document.createTextNode(txt));
+    if (age) dd.appendChild(el("span", "age", age));
   }
 
   let lastReason = null;
@@ -203,9 +221,11 @@
   let lastDetails = null;
   function renderDetails(v) {
     const rows = v && Array.isArray(v.details) ? v.details : [];
-    const key = JSON.stringify(rows);
+    const key = JSON.stringify([rows, v && v.details_stale, v && v.details_age_text]);
     if (key === lastDetails) return;
     lastDetails = key;
+    $("details").dataset.stale = String(Boolean(v && v.details_stale));
+    setText("details-age", v && v.details_stale ? "(" + v.details_age_text + ": not live)" : "");
     const body = $("details-body");
     clear(body);
     for (const row of rows) {
@@ -218,7 +238,9 @@
 
   function renderDiagnostic(v) {
     const d = v && v.diagnostic;
-    setText("diagnostic", d ? "/diagnostics: " + d.name + ": " + d.message + " (" + d.age_s.toFixed(1) + " s ago)" : "");
+    const extra = d && d.message ? ": " + d.message : "";
+    const map = v && v.map_id ? " · map " + v.map_id : "";
+    setText("diagnostic", d ? "/diagnostics " + d.name + ": " + (d.label || d.indicator) + extra + " (" + d.age_s.toFixed(1) + " s ago)" + map : "");
   }
 
   let lastTransitions = null;
@@ -425,8 +447,22 @@
         ctx.beginPath(); ctx.moveTo(x, y - r); ctx.lineTo(x + r, y); ctx.lineTo(x, y + r); ctx.lineTo(x - r, y); ctx.closePath(); ctx.stroke();
       }
     }
-    // operating point: the current speed as a vertical line, the dominant peak on it
-    if (v && v.speed_rpm !== null) {
+    // operating point: the current speed as a vertical line, the dominant peak on it;
+    // an old speed (no live data) only as a thin grey dashed line, labelled with its age
+    if (v && v.speed_rpm !== null && v.map_mismatch) {
+      // another disk's diagram: no operating point on it
+    } else if (v && v.speed_rpm !== null && (v.speed_stale || !connectionOk())) {
+      ctx.strokeStyle = "#9ca3af";
+      ctx.lineWidth = 1.5;
+      ctx.setLineDash([3, 4]);
+      ctx.beginPath(); ctx.moveTo(X(v.speed_rpm), T); ctx.lineTo(X(v.speed_rpm), T + ph); ctx.stroke();
+      ctx.setLineDash([]);
+      ctx.fillStyle = "#6b7280";
+      ctx.font = "11px sans-serif";
+      ctx.textAlign = "left";
+      ctx.textBaseline = "top";
+      ctx.fillText("last speed, " + (v.speed_age_text || "not live"), X(v.speed_rpm) + 4, T + 16);
+    } else if (v && v.speed_rpm !== null) {
       const col = COLOURS[s.indicator] || COLOURS.stale;
       ctx.strokeStyle = col;
       ctx.lineWidth = 2.5;
@@ -439,9 +475,18 @@
         ctx.beginPath(); ctx.arc(X(d[0]), Y(d[1]), 7, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
       }
     }
+    if (v && v.map_mismatch) {
+      ctx.fillStyle = "rgba(124,58,237,0.85)";
+      ctx.fillRect(L + 10, T + 10, pw - 20, 46);
+      ctx.fillStyle = "#ffffff";
+      ctx.font = "bold 15px sans-serif";
+      ctx.textAlign = "center";
+      ctx.textBaseline = "middle";
+      ctx.fillText("MAP MISMATCH: this diagram is of another disk than the monitor's (" + v.map_id + ")", L + pw / 2, T + 33);
+    }
     ctx.restore();
     // speed marker under the axis
-    if (v && v.speed_rpm !== null) {
+    if (v && v.speed_rpm !== null && v.live && !v.map_mismatch && connectionOk()) {
       const x = Math.min(Math.max(X(v.speed_rpm), L), L + pw);
       ctx.fillStyle = COLOURS[s.indicator] || COLOURS.stale;
       ctx.beginPath(); ctx.moveTo(x, T + ph); ctx.lineTo(x - 6, T + ph + 10); ctx.lineTo(x + 6, T + ph + 10); ctx.closePath(); ctx.fill();
