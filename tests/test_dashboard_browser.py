@@ -337,7 +337,8 @@ def test_end_to_end_red_in_the_zone_grey_when_stale_back_after_restart(
         assert "PNG" in subprocess.run(["file", str(shot)], capture_output=True, text=True).stdout
 
 
-DOCS = REPO / "docs" / "dashboard"
+#: Screenshots of each state (copies are committed under docs/dashboard/).
+DOCS = ARTIFACTS / "dashboard"
 
 
 def _safe(rec, direction, reason, crossing=""):
@@ -353,7 +354,7 @@ def _safe(rec, direction, reason, crossing=""):
 
 
 def test_stale_values_greyed_map_mismatch_and_a_screenshot_of_each_state(page, default_map):
-    """Each state as the operator sees it (screenshots in docs/dashboard/), the old values
+    """Each state as the operator sees it (screenshots in tests/artifacts/dashboard/, copies in docs/dashboard/), the old values
     of a blind node greyed with their age, and a map of another disk shown as a fault."""
     from disk_flutter_ros.dashboard.server import make_app
     from disk_flutter_ros.dashboard.viewmodel import DashboardHub, campbell_view
@@ -461,6 +462,9 @@ def test_stale_values_greyed_map_mismatch_and_a_screenshot_of_each_state(page, d
             assert "not live" in page.text_content("#details-age")
             colour = page.eval_on_selector("#speed", "e => getComputedStyle(e).color")
             assert colour == "rgb(156, 163, 175)"  # greyed
+            assert page.get_attribute("#recommend-box", "data-stale") == "true"
+            rec_colour = page.eval_on_selector("#recommended", "e => getComputedStyle(e).color")
+            assert rec_colour == "rgb(156, 163, 175)"  # old advice greyed too
             rows = page.text_content("#details")
             assert "Measured values" in rows and "s old (the monitor has no current data)" in rows
             page.screenshot(path=str(DOCS / "stale_values.png"), full_page=True)

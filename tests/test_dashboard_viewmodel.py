@@ -407,3 +407,12 @@ def test_mode_labels_get_words():
     rows = dict(t.view(now=1.1)["details"])
     assert rows["Matched line"].startswith("RW(2,0) (predicted 33.00 Hz): reflected wave")
     assert "where the reflected wave meets the umbrella mode" in rows["Nearest zone"]
+
+
+def test_map_mismatch_is_one_history_segment():
+    t = vm.SawTracker("/saw1", map_id="aaaaaaaaaaaaaaaa")
+    for k in range(5):
+        t.on_status(status("OK", map_id="bbbbbbbbbbbbbbbb"), now=1.0 + 0.1 * k)
+        v = t.view(now=1.05 + 0.1 * k)
+    assert [h["state"] for h in v["history"]] == ["MAP MISMATCH"]
+    assert v["peaks"]["trail"] == []

@@ -264,6 +264,10 @@ class SawTracker:
             self.trail.append((now, rpm, freq))
         if text(f["state"]) != State.STALE.value:
             self.live_t = now
+        node_map = text(f.get("map_id"), 64)
+        if self.map_id and node_map and node_map != self.map_id:
+            self._record(Indicator.FAULT, "MAP MISMATCH", now)  # as view() shows it
+            return
         cls, _ = indicator_for(text(f["state"]))
         self._record(cls, text(f["state"], 40), now)
 
@@ -417,7 +421,10 @@ class SawTracker:
             "details_age_text": ""
             if not stale_values or values_age is None
             else (f"values {fmt_age(values_age)} old"),
-            "peaks": self._peaks(now, dom, status_rpm if not mismatch else None),
+            "peaks": self._peaks(
+                now, dom, status_rpm if not mismatch else None, live and not mismatch
+            ),
+            "advice_stale": bool(recommended is not None and cls is Indicator.STALE),
             "history": [
                 {
                     "cls": s.cls.value,
@@ -470,8 +477,8 @@ class SawTracker:
         lo, hi = num(f["zone_start_rpm"]), num(f["zone_end_rpm"])
         zone_label = text(f["zone"], 100)
         zone = zone_label or "—"
-        if zone != "—" and lo is not None and hi is not None:
-            zone += f" ({lo:.0f} – {hi:.0f} rpm)"
+        if zone != "—" and lo is not None and hi is not None and not zone.endswith("rpm"):
+            zone += f" ({lo:.0f} – {hi:.0f} rpm)"  # the monitor's labels carry the range
         if zone_label and (words := zone_words(zone_label)):
             zone += f": {words}"
         dist = num(f["distance_to_zone_rpm"])
@@ -501,8 +508,11 @@ class SawTracker:
             ["Last status", "—" if age is None else f"{fmt_age(age)} ago"],
         ]
 
-    def _peaks(self, now: float, dom: float | None, rpm: float | None) -> dict[str, Any]:
-        trail = [(t, r, fr) for t, r, fr in self.trail if now - t <= TRAIL_S]
+    def _peaks(
+        self, now: float, dom: float | None, rpm: float | None, live: bool = True
+    ) -> dict[str, Any]:
+        # Without live data nothing measured is drawn: no old operating point, no trail.
+        trail = [(t, r, fr) for t, r, fr in self.trail if now - t <= TRAIL_S] if live else []
         step = max(1, len(trail) // 200)
         spec: list[list[float]] = []
         if self.spectrum is not None and now - self.spectrum[0] <= self.stale_after_s:

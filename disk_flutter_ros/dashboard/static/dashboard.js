@@ -184,6 +184,7 @@
     setText("advice-reason", live ? v.advice_reason || "" : "");
     renderSpeed(v);
     setText("recommended", live ? v.recommended_text : "—");
+    $("recommend-box").dataset.stale = String(Boolean(!live || v.advice_stale));
     setText("window", live ? v.window_text : "—");
     renderReason(v);
     renderDetails(v);
@@ -425,7 +426,7 @@
 
     if (v && v.peaks) {
       // recommended speed
-      if (connectionOk() && v.recommended_rpm !== null && v.speed_rpm !== null && Math.abs(v.recommended_rpm - v.speed_rpm) > 0.5) {
+      if (connectionOk() && v.live && !v.map_mismatch && v.recommended_rpm !== null && v.speed_rpm !== null && Math.abs(v.recommended_rpm - v.speed_rpm) > 0.5) {
         ctx.strokeStyle = "#15803d";
         ctx.lineWidth = 2.5;
         ctx.setLineDash([8, 5]);
@@ -461,7 +462,7 @@
       ctx.font = "11px sans-serif";
       ctx.textAlign = "left";
       ctx.textBaseline = "top";
-      ctx.fillText("last speed, " + (v.speed_age_text || "not live"), X(v.speed_rpm) + 4, T + 16);
+      ctx.fillText("last speed, " + (v.speed_age_text || "not live"), X(v.speed_rpm) + 4, T + 30);
     } else if (v && v.speed_rpm !== null) {
       const col = COLOURS[s.indicator] || COLOURS.stale;
       ctx.strokeStyle = col;
