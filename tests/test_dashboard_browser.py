@@ -354,8 +354,9 @@ def _safe(rec, direction, reason, crossing=""):
 
 
 def test_stale_values_greyed_map_mismatch_and_a_screenshot_of_each_state(page, default_map):
-    """Each state as the operator sees it (screenshots in tests/artifacts/dashboard/, copies in docs/dashboard/), the old values
-    of a blind node greyed with their age, and a map of another disk shown as a fault."""
+    """Each state as the operator sees it (screenshots in tests/artifacts/dashboard/,
+    copies committed in docs/dashboard/), the old values of a blind node greyed with their
+    age, and a map of another disk shown as a fault."""
     from disk_flutter_ros.dashboard.server import make_app
     from disk_flutter_ros.dashboard.viewmodel import DashboardHub, campbell_view
     from disk_flutter_ros.vocabulary import map_id
