@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import difflib
+import importlib.util
 import json
 import math
 import os
@@ -15,9 +16,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-import numpy as np
-
-from .errors import ConfigError, DiskFlutterError, UsageError
+from .errors import ConfigError, DiskFlutterError, MissingDependencyError, UsageError
+from .threads import limit_process
 from .vocabulary import SCENARIO_NAMES, map_id
 
 #: Figure formats ``map --plot`` writes (matplotlib's, by the file's suffix).
@@ -202,10 +202,28 @@ def _add_disk_flags(p: argparse.ArgumentParser) -> None:
         metavar="R_M,ANGLE_DEG,STIFFNESS_N_M",
         help="a point guide (repeatable; replaces the file's guides)",
     )
+    g.add_argument(
+        "--temperature-rise-k",
+        metavar="R_M:RISE_K,...",
+        help="radial temperature rise profile, piecewise linear (replaces the file's [thermal])",
+    )
+    g.add_argument(
+        "--tension-band",
+        action="append",
+        default=None,
+        metavar="R_M,WIDTH_M,EIGENSTRAIN",
+        help="a roll-tensioned band (repeatable; replaces the file's [[tensioning]])",
+    )
 
 
 def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> Any:
-    from .solver.diskfile import Overrides, parse_guide, read_disk_data
+    from .solver.diskfile import (
+        Overrides,
+        parse_guide,
+        parse_temperature_rise,
+        parse_tension_band,
+        read_disk_data,
+    )
     from .solver.model import DiskModel
 
     over = Overrides(
@@ -217,6 +235,10 @@ def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> 
         density_kg_m3=args.density_kg_m3,
         no_guides=args.no_guides,
         guides=tuple(parse_guide(g) for g in (args.guide or [])),
+        temperature_rise=(
+            parse_temperature_rise(args.temperature_rise_k) if args.temperature_rise_k else ()
+        ),
+        tension_bands=tuple(parse_tension_band(b) for b in (args.tension_band or [])),
         max_speed_rpm=max_speed_rpm,
     )
     return DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
@@ -275,6 +297,10 @@ def cmd_map(args: argparse.Namespace) -> int:
 
     _writable_file("--out", args.out)
     _writable_file("--plot", args.plot, PLOT_SUFFIXES)
+    if args.plot:
+        from .plots import require_matplotlib
+
+        require_matplotlib("map --plot")
     model = load_model(args, args.rpm_max)
     bar = ProgressBar(sys.stderr, sys.stderr.isatty() and not args.quiet, "flutter map")
     t0 = time.perf_counter()
@@ -309,6 +335,8 @@ def unique_labels(ms: Any, system: Any) -> list[str]:
     above n Omega, else RW or BW by the Krein energy sign), with its share in percent,
     e.g. ``BW(4,0) 38%``; if every plate mode it contains is taken, ``FW(6,0) #2``.
     """
+    import numpy as np
+
     from .solver.eigen import Wave, mode_label, mode_shares
 
     labels = ms.labels()
@@ -351,6 +379,43 @@ def unique_labels(ms: Any, system: Any) -> list[str]:
                 extra += 1
                 out[j] = f"{lab} #{extra}"
     return out
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Versions and the BLAS thread pools in force in this (CLI) process: what a bug report
+    needs, and the check that the package's thread limit holds (see ``threads``)."""
+    import platform
+
+    import numpy
+    import scipy
+    from threadpoolctl import threadpool_info
+
+    from . import __version__
+    from .threads import blas_threads
+
+    pools = [
+        {k: pool.get(k) for k in ("internal_api", "user_api", "prefix", "version", "num_threads")}
+        for pool in threadpool_info()
+    ]
+    info = {
+        "disk_flutter_ros": __version__,
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "blas_threads": blas_threads(),
+        "thread_pools": pools,
+    }
+    if args.json:
+        sys.stdout.write(json.dumps(info) + "\n")
+        return 0
+    for key in ("disk_flutter_ros", "python", "numpy", "scipy", "blas_threads"):
+        sys.stdout.write(f"{key:18s} {info[key]}\n")
+    for pool in pools:
+        sys.stdout.write(
+            f"thread pool        {pool['internal_api']} {pool['version']} ({pool['prefix']}):"
+            f" {pool['num_threads']} threads\n"
+        )
+    return 0
 
 
 def cmd_modes(args: argparse.Namespace) -> int:
@@ -659,6 +724,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_map)
 
+    p = sub.add_parser("info", help="versions and the BLAS thread pools this process uses")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_info)
+
     p = sub.add_parser("modes", help="eigenvalues at one speed, with labels")
     _add_disk_flags(p)
     p.add_argument(
@@ -754,7 +823,7 @@ def build_parser() -> argparse.ArgumentParser:
         "safe_speed, spectrum in the saw namespace, /diagnostics and /clock until "
         "SIGINT/SIGTERM or --duration.",
     )
-    from .ros.recorder import add_arguments as add_record_arguments
+    from .ros.record_args import add_arguments as add_record_arguments
 
     add_record_arguments(p)
     p.set_defaults(func=cmd_record, takes_ros_args=True)
@@ -781,6 +850,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _live_command(args: argparse.Namespace) -> str:
+    """The command as the user typed it, if it needs ROS 2; else ''."""
+    if args.command in ("monitor", "record", "dashboard", "demo"):
+        return str(args.command)
+    if args.command == "sim" and args.ros:
+        return "sim --ros"
+    if args.command == "replay" and args.republish:
+        return "replay --republish"
+    return ""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``disk-flutter``: everything from ``--ros-args`` on is rclpy's (for the commands that
     run ROS); any other argument the command does not know is an error."""
@@ -793,6 +873,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"{args.command} takes no --ros-args")
     args.ros_args = ros_args
     try:
+        limit_process()
+        live = _live_command(args)
+        if live:
+            from .ros.available import require_ros
+
+            require_ros(live)
+        if args.command == "dashboard" and importlib.util.find_spec("aiohttp") is None:
+            raise MissingDependencyError(
+                "dashboard needs aiohttp: pip install 'disk_flutter_ros[dashboard]'"
+            )
         return int(args.func(args))
     except DiskFlutterError as exc:
         sys.stderr.write(f"disk-flutter {args.command}: error: {friendly(exc)}\n")

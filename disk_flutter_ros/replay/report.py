@@ -121,14 +121,18 @@ def write_report(
     ``config``: the monitor settings of the replay (its alarm thresholds are drawn on the
     envelope); the defaults if omitted.
     """
-    from ..plots.replay import plot_campbell_overlay, plot_envelope, plot_timeline
+    from ..plots import INSTALL_HINT, matplotlib_available
 
     cfg = config if config is not None else MonitorConfig()
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    plot_campbell_overlay(result, fmap, out / "campbell_overlay.png")
-    plot_timeline(result, fmap, out / "timeline.png")
-    plot_envelope(result, out / "envelope.png", cfg)
+    drawn = matplotlib_available()
+    if drawn:
+        from ..plots.replay import plot_campbell_overlay, plot_envelope, plot_timeline
+
+        plot_campbell_overlay(result, fmap, out / "campbell_overlay.png")
+        plot_timeline(result, fmap, out / "timeline.png")
+        plot_envelope(result, out / "envelope.png", cfg)
     events = [
         {**ev, "level_words": LEVEL_WORDS.get(int(ev["level"]), str(ev["level"]))}
         for ev in result.events
@@ -145,6 +149,8 @@ def write_report(
         "</figure>"
         for name, caption in FIGURES.items()
     )
+    if not drawn:
+        figures = f"<p>Figures left out: they need matplotlib ({e(INSTALL_HINT)}).</p>"
     errors = "".join(f"<li>{e(x)}</li>" for x in result.errors) or "<li>none</li>"
     page = f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
