@@ -359,7 +359,7 @@ def test_stale_values_greyed_map_mismatch_and_a_screenshot_of_each_state(page, d
     age, and a map of another disk shown as a fault."""
     from disk_flutter_ros.dashboard.server import make_app
     from disk_flutter_ros.dashboard.viewmodel import DashboardHub, campbell_view
-    from disk_flutter_ros.vocabulary import map_id
+    from disk_flutter_ros.vocabulary import STATE_LEVEL, State, map_id
 
     mine = map_id(default_map.model_sha256)
     hub = DashboardHub(["/saw1"], map_id=mine)
@@ -376,9 +376,9 @@ def test_stale_values_greyed_map_mismatch_and_a_screenshot_of_each_state(page, d
                 hub.on_safe_speed("/saw1", scene["safe"], now)
             if scene["speed"] is not None:
                 hub.on_speed("/saw1", scene["speed"], now)
-                hub.on_diagnostic(
-                    2, "/saw1/flutter_monitor", (scene["status"] or {}).get("message", ""), now
-                )
+                st = scene["status"] or {}
+                level = int(STATE_LEVEL.get(State(st.get("state", "STALE")), 3))
+                hub.on_diagnostic(level, "/saw1/flutter_monitor", st.get("message", ""), now)
             time.sleep(0.1)
 
     def show(state, speed, message, safe, dom=6.4, **extra):

@@ -294,7 +294,10 @@ def test_hub_routes_by_namespace_and_diagnostics_by_name():
     s1, s10 = snap["saws"]
     assert (s1["namespace"], s1["indicator"], s1["speed_text"]) == ("/saw1", "stale", "1500 rpm")
     assert (s10["namespace"], s10["indicator"]) == ("/saw10", "error")
-    assert s10["diagnostic"]["message"] == "FLUTTER!" and s10["diagnostic"]["indicator"] == "error"
+    # /saw10 has a status: its /diagnostics message (the status message of its moment) is
+    # not repeated; /saw1 has none, so its /diagnostics message is all there is.
+    assert s10["diagnostic"]["name"].startswith("/saw10/")
+    assert s10["diagnostic"]["message"] == "" and s10["diagnostic"]["indicator"] == "error"
     assert s1["diagnostic"]["message"] == "fine" and s1["diagnostic"]["indicator"] == "ok"
     assert s10["peaks"]["spectrum"] == [[2450.0, 2.0, 1.0]]
     with pytest.raises(ValueError, match="namespace"):
@@ -416,3 +419,22 @@ def test_map_mismatch_is_one_history_segment():
         v = t.view(now=1.05 + 0.1 * k)
     assert [h["state"] for h in v["history"]] == ["MAP MISMATCH"]
     assert v["peaks"]["trail"] == []
+
+
+def test_the_crossing_is_said_once():
+    crossing = "on the way: critical speed 2384 rpm; no stable speed short of it: pass quickly"
+    t = vm.SawTracker("/saw1")
+    msg = f"FLUTTER at 2453 rpm: lower the speed to 2339 rpm ({crossing}) now."
+    t.on_status(status("FLUTTER", message=msg), now=1.0)
+    s = safe(-1, 2339.0, reason=f"2453 rpm is inside the zone; nearest 2339 rpm; {crossing}")
+    s["crossing"] = crossing
+    t.on_safe_speed(s, now=1.0)
+    t.on_diagnostic(2, "/saw1/flutter_monitor", "FLUTTER at 2452 rpm: older words", now=1.0)
+    v = t.view(now=1.1)
+    v["diagnostic"] = t.diagnostic_view(1.1)
+    assert v["crossing"] == crossing
+    assert v["reason"] == ["FLUTTER at 2453 rpm: lower the speed to 2339 rpm now."]
+    assert v["advice_reason"] == "2453 rpm is inside the zone; nearest 2339 rpm"
+    assert v["diagnostic"]["message"] == ""
+    t.on_diagnostic(2, "/saw1/flutter_monitor", "FLUTTER old. Node input: behind.", now=1.2)
+    assert t.diagnostic_view(1.3)["message"] == "Node input: behind."

@@ -44,6 +44,8 @@ TRAIL_S = 60.0
 HISTORY_MAX = 500
 #: Longest text passed on to the page (characters); longer text is cut with an ellipsis.
 TEXT_MAX = 2000
+#: What the node appends to its /diagnostics message about its own input health.
+NODE_INPUT_MARK = "Node input:"
 #: Spectral peaks shown per spectrum.
 SPECTRUM_PEAKS = 5
 
@@ -379,6 +381,10 @@ class SawTracker:
             advice = "Data stale; last advice: " + advice
         advice_reason = text(safe["reason"]) if fresh and safe is not None else ""
         crossing = text(safe.get("crossing")) if fresh and safe is not None else ""
+        if crossing:
+            # Said once, under the advice: not again in its reason or in the message.
+            advice_reason = advice_reason.replace(f"; {crossing}", "")
+            reason = [r.replace(f" ({crossing})", "") for r in reason]
 
         dom = num(f["dominant_freq_hz"]) if live and not mismatch else None
         status_rpm = num(f["speed_rpm"])
@@ -541,7 +547,14 @@ class SawTracker:
         # adds to it (e.g. the node's input health).
         message = text(d.fields["message"])
         said = text(self.status.fields.get("message")) if self.status is not None else ""
-        extra = message[len(said) :].strip() if said and message.startswith(said) else message
+        if said and message.startswith(said):
+            extra = message[len(said) :].strip()
+        elif NODE_INPUT_MARK in message:  # a status message of a moment ago, then the health
+            extra = message[message.index(NODE_INPUT_MARK) :]
+        elif self.status is not None:
+            extra = ""  # the status message (of its moment): shown under "Why"
+        else:
+            extra = message
         return {
             "indicator": cls.value,
             "label": INDICATOR_LABEL[cls],
