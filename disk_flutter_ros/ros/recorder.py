@@ -251,7 +251,8 @@ def run(args: argparse.Namespace | Sequence[str] | None = None) -> int:
     try:
         writer = BagWriter(
             a.out,
-            {
+            overwrite=bool(getattr(a, "force", False)),
+            metadata={
                 "disk_flutter_ros": {
                     "recorder": f"disk_flutter_ros {__version__}",
                     "namespace": a.namespace,
