@@ -485,3 +485,204 @@ def complete_free_lambda2(n: int, nu: float, count: int) -> np.ndarray:
     lam_hi = 4.0 + 0.8 * n + (count + 1.0) * np.pi
     roots = _roots(lambda lam: complete_free_matrix(n, nu, lam), int(count), lam_hi, np.pi)
     return roots**2
+
+
+# ---------------------------------------------------------------------------------------
+# Spinning guided annular plate with in-plane edge loads: an independent Galerkin model
+# ---------------------------------------------------------------------------------------
+#
+# A second, independent implementation of the space-fixed equations of motion
+#
+#   rho h (w_tt + 2 Omega w_t,theta + Omega^2 w_theta,theta) + D del^4 w
+#     - (h/r) (r sigma_r w_r)_r - (h/r^2) sigma_theta w_theta,theta
+#     = - sum_i k_i w(r_i, theta_i) delta_i
+#
+# with both edges free, sigma = centrifugal (Lame, traction-free) + uniform edge tractions
+# (sigma_r(a) = p_a, sigma_r(b) = p_b: dead loads). Radial shapes: free-free plate modes
+# computed here by Ritz on CHEBYSHEV polynomials (the project uses Legendre), integrals by
+# Gauss-Legendre of a different order; modal coordinates q_c, q_s per (n, s); structural
+# damping zeta in the rotating frame. Nothing is taken from the project: only the physics.
+# Zone edges are found here by a plain dense scan of the eigenvalues and bisection of
+# every change, the brute-force way the project's zone finder must reproduce.
+
+
+def _lame(r: np.ndarray, a: float, b: float, nu: float, rho: float, omega: float,
+          p_a: float, p_b: float) -> tuple[np.ndarray, np.ndarray]:
+    """sigma_r, sigma_theta (Pa): rotation (free edges) plus edge tractions p_a, p_b."""
+    c = (3.0 + nu) / 8.0 * rho * omega**2
+    sr = c * (a * a + b * b - a * a * b * b / r**2 - r**2)
+    st = c * (a * a + b * b + a * a * b * b / r**2 - (1.0 + 3.0 * nu) / (3.0 + nu) * r**2)
+    # Edge loads: sigma_r = A - B/r^2, sigma_t = A + B/r^2 through (a, p_a) and (b, p_b).
+    B = (p_b - p_a) * a * a * b * b / (b * b - a * a)
+    A = p_b + B / b**2
+    return sr + A - B / r**2, st + A + B / r**2
+
+
+class ReferenceSpinningDisk:
+    """Independent modal model of a spinning annular plate with point guides.
+
+    Parameters
+    ----------
+    a, b, h : float
+        Inner (spline) radius, outer radius and thickness (m).
+    E, nu, rho : float
+        Young's modulus (Pa), Poisson's ratio, density (kg/m^3).
+    guides : sequence of (r_m, angle_deg, k_n_m, c_n_s_m)
+        Space-fixed point springs and dashpots.
+    N, S : int
+        Nodal diameters 0..N and nodal circles 0..S kept.
+    zeta : float
+        Modal damping ratio (rotating frame).
+    p_a, p_b : float
+        Radial edge tractions at r = a and r = b (Pa, tension > 0).
+    terms : int
+        Chebyshev polynomials used for the radial Ritz problem.
+    """
+
+    def __init__(self, a, b, h, E, nu, rho, guides, N, S, zeta=0.0, p_a=0.0, p_b=0.0,
+                 terms=20):
+        from numpy.polynomial import chebyshev as C
+
+        self.N, self.S = N, S
+        D = E * h**3 / (12.0 * (1.0 - nu * nu))
+        rho_h = rho * h
+        x, wx = np.polynomial.legendre.leggauss(80)
+        r = 0.5 * (b - a) * x + 0.5 * (a + b)
+        w = 0.5 * (b - a) * wx * r  # int f r dr
+        V = C.chebvander(x, terms - 1)
+        dx = 2.0 / (b - a)
+        eye = np.eye(terms)
+        V1 = np.stack([C.chebval(x, C.chebder(eye[j], 1)) for j in range(terms)], 1) * dx
+        V2 = np.stack([C.chebval(x, C.chebder(eye[j], 2)) for j in range(terms)], 1) * dx**2
+        rr = r[:, None]
+        sc_r, sc_t = _lame(r, a, b, nu, rho, 1.0, 0.0, 0.0)
+        se_r, se_t = _lame(r, a, b, nu, rho, 0.0, p_a, p_b)
+        self._blocks = []
+        for n in range(N + 1):
+            cn = 2.0 * np.pi if n == 0 else np.pi
+            lap = V2 + V1 / rr - n * n * V / rr**2
+            # Kirchhoff energy: (del^2 w)^2 - 2 (1-nu) [w_rr (w_r/r + w_tt/r^2) - (d/dr(w_t/r))^2]
+            A1 = V1 / rr - n * n * V / rr**2
+            tw = V1 / rr - V / rr**2
+            ww = w[:, None]
+            Kb = (lap * ww).T @ lap - (1 - nu) * ((V2 * ww).T @ A1 + (A1 * ww).T @ V2)
+            Kb += 2 * (1 - nu) * n * n * (tw * ww).T @ tw
+            Kb = D * cn * 0.5 * (Kb + Kb.T)
+            Mb = rho_h * cn * (V * ww).T @ V
+            lam2, vec = np.linalg.eigh(np.linalg.solve(np.linalg.cholesky(Mb), np.eye(terms))
+                                       @ Kb @ np.linalg.solve(np.linalg.cholesky(Mb),
+                                                              np.eye(terms)).T)
+            Linv = np.linalg.solve(np.linalg.cholesky(Mb), np.eye(terms))
+            vec = Linv.T @ vec[:, : S + 1]
+            lam2 = lam2[: S + 1]
+            scale = np.sqrt(np.abs(lam2) * rho_h / D) * b * b
+            lam2 = np.where(scale < 1e-2, 0.0, lam2)
+            R, R1 = V @ vec, V1 @ vec
+
+            def membrane(sr, st, R=R, R1=R1, n=n, cn=cn):
+                Km = (R1 * (h * cn * w * sr)[:, None]).T @ R1
+                Km += (R * (h * cn * w * st * n * n / r**2)[:, None]).T @ R
+                return 0.5 * (Km + Km.T)
+
+            self._blocks.append(
+                dict(n=n, lam2=lam2, coef=vec, kc=membrane(sc_r, sc_t), ke=membrane(se_r, se_t))
+            )
+        self._cheb = (a, b, terms)
+        # Modal coordinates: n = 0 (cos only), then cos and sin of n = 1..N.
+        dofs = [(n, k) for n in range(N + 1) for k in ((0,) if n == 0 else (0, 1))]
+        m = len(dofs) * (S + 1)
+        self.size = m
+        self.n_of = np.repeat([n for n, _ in dofs], S + 1)
+        self.s_of = np.tile(np.arange(S + 1), len(dofs))
+        self.K0 = np.zeros((m, m))
+        self.Kc = np.zeros((m, m))
+        self.T = np.zeros((m, m))
+        lam2_all = np.zeros(m)
+        for i, (n, k) in enumerate(dofs):
+            sl = slice(i * (S + 1), (i + 1) * (S + 1))
+            blk = self._blocks[n]
+            lam2_all[sl] = blk["lam2"]
+            self.K0[sl, sl] = np.diag(blk["lam2"]) + blk["ke"]
+            self.Kc[sl, sl] = blk["kc"] - n * n * np.eye(S + 1)
+            if k == 0 and n > 0:
+                sl_s = slice((i + 1) * (S + 1), (i + 2) * (S + 1))
+                self.T[sl, sl_s] = n * np.eye(S + 1)
+                self.T[sl_s, sl] = -n * np.eye(S + 1)
+        self.plate_omega2 = lam2_all
+        self.Cm = np.diag(2.0 * zeta * np.sqrt(lam2_all))
+        self.Kg = np.zeros((m, m))
+        self.Cg = np.zeros((m, m))
+        for rg, ang, k, c in guides:
+            phi = self.shape(rg, np.radians(ang), dofs)
+            self.Kg += k * np.outer(phi, phi)
+            self.Cg += c * np.outer(phi, phi)
+
+    def shape(self, r, theta, dofs):
+        from numpy.polynomial import chebyshev as C
+
+        a, b, terms = self._cheb
+        x = (2.0 * r - a - b) / (b - a)
+        v = C.chebvander(np.array([x]), terms - 1)[0]
+        out = []
+        for n, k in dofs:
+            R = v @ self._blocks[n]["coef"]
+            out.append(R * (np.cos(n * theta) if k == 0 else np.sin(n * theta)))
+        return np.concatenate(out)
+
+    def stiffness(self, omega):
+        """Full K(Omega) (with the circulatory part of rotating damping)."""
+        return self.K0 + omega**2 * self.Kc + self.Kg + omega * self.Cm @ self.T
+
+    def eigenvalues(self, omega):
+        """All eigenvalues (rad/s) of q'' + (2 Omega T + C) q' + K q = 0."""
+        m = self.size
+        A = np.zeros((2 * m, 2 * m))
+        A[:m, m:] = np.eye(m)
+        A[m:, :m] = -self.stiffness(omega)
+        A[m:, m:] = -(2 * omega * self.T + self.Cm + self.Cg)
+        return np.linalg.eigvals(A)
+
+    def unstable(self, rpm, tol=1e-6, zero=1e-3):
+        """(flutter, divergence): is any complex / real eigenvalue's sigma above tol?"""
+        lam = self.eigenvalues(rpm * np.pi / 30.0)
+        lam = lam[np.abs(lam) > zero]
+        bad = lam.real > tol
+        cplx = np.abs(lam.imag) > zero
+        return bool(np.any(bad & cplx)), bool(np.any(bad & ~cplx))
+
+
+def reference_unstable_intervals(disk, lo_rpm, hi_rpm, step_rpm=1.0, tol_rpm=0.01, **kw):
+    """Intervals (rpm) where any complex (``flutter``) or real (``divergence``) eigenvalue
+    of ``disk`` is unstable: a dense scan, each change bisected to ``tol_rpm``.
+
+    Returns ``{"flutter": [(start, end), ...], "divergence": [...]}``; an interval that
+    reaches ``lo_rpm`` / ``hi_rpm`` ends there.
+    """
+    xs = np.arange(lo_rpm, hi_rpm + 0.5 * step_rpm, step_rpm)
+    xs[-1] = min(xs[-1], hi_rpm)
+    states = [disk.unstable(float(x), **kw) for x in xs]
+    out = {}
+    for kind, i in (("flutter", 0), ("divergence", 1)):
+        edges = []
+        for (x0, s0), (x1, s1) in zip(zip(xs, states), zip(xs[1:], states[1:])):
+            if s0[i] != s1[i]:
+                u, v = float(x0), float(x1)
+                while v - u > tol_rpm:
+                    m = 0.5 * (u + v)
+                    if disk.unstable(m, **kw)[i] == s0[i]:
+                        u = m
+                    else:
+                        v = m
+                edges.append((0.5 * (u + v), s1[i]))
+        ivs = []
+        start = float(lo_rpm) if states[0][i] else None
+        for x, up in edges:
+            if up:
+                start = x
+            elif start is not None:
+                ivs.append((start, x))
+                start = None
+        if start is not None:
+            ivs.append((start, float(hi_rpm)))
+        out[kind] = ivs
+    return out

@@ -89,8 +89,22 @@ def compute_map(
     branches = track(sets, paths)
     max_rad_s = rad_s_from_rpm(top)
     crit = critical_speeds(system, max_rad_s)
-    zones, extra = find_zones(system, sets, paths, [c.rpm for c in crit], options.zones)
+    search = find_zones(
+        system,
+        sets,
+        paths,
+        [c.rpm for c in crit],
+        options.zones,
+        critical_modes=[(c.n, c.s) for c in crit],
+    )
+    zones, extra = search.zones, search.evaluations
     warnings = rigid_body_warnings(system)
+    if search.unresolved_rpm > 0:
+        warnings.append(
+            f"zone search stopped at its solve budget (zones.solve_budget_per_grid_point = "
+            f"{options.zones.solve_budget_per_grid_point}): some zone edges are bracketed only "
+            f"to {search.unresolved_rpm:.2f} rpm, not {options.zones.edge_tolerance_rpm:g} rpm"
+        )
     if any(z.open_end for z in zones):
         warnings.append(f"an instability zone reaches the end of the range ({top:g} rpm)")
     natural = {

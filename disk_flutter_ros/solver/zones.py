@@ -1,14 +1,30 @@
 """Flutter and divergence zones: speed intervals where an eigenvalue has sigma > 0.
 
-Zones are first seen on the sweep grid, linked from speed to speed by the frequency of
-the unstable eigenvalue (so two overlapping zones of different mode pairs stay apart),
-then their edges are located by bisection to ``edge_tolerance_rpm``. Between two stable
-grid speeds, a crossing of branches of opposite Krein energy sign (where a zone narrower
-than the grid step could hide) is scanned on a finer sub-grid.
+The search is exhaustive on the samples it takes, by construction:
+
+1. Samples: the labelled sweep grid, both sides (+-``edge_tolerance_rpm``/2 or less) of
+   every sign change of det K(Omega) (a real eigenvalue passes through zero there, so
+   divergence zones open and close only there), and every near-collision of two tracked
+   branches of opposite Krein energy sign (flutter of a gyroscopic system can only start
+   where such branches meet; a zone narrower than the grid step sits there).
+2. Consistency: between two neighbouring samples the unstable eigenvalues must match
+   (divergence: any real sigma > tol at both or at neither; flutter: each unstable
+   complex eigenvalue continues, in frequency, to one at the other sample). Wherever they
+   do not, the change is bracketed on the model's own eigenvalues (safeguarded secant on
+   the growth rate, never worse than bisection) to ``edge_tolerance_rpm``, and the two
+   sides are checked again. So every change of the unstable set seen by the samples,
+   including a change of kind (a real pair turning complex) and a stable gap between two
+   zones, ends as a bracket of width <= the tolerance.
+3. Zones are the runs of samples with a divergence eigenvalue (``divergence``) or with
+   one continued unstable complex eigenvalue (``flutter``); edges are the mid-points of
+   the final brackets. The two modes that meet are named by the two branches of opposite
+   Krein sign nearest the zone frequency just outside the start edge.
 """
 
 from __future__ import annotations
 
+import bisect
+import heapq
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -17,8 +33,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import brentq
 
+from ..vocabulary import Wave, mode_label
 from .eigen import (
     ModeSet,
     eigenvalues,
@@ -31,18 +47,39 @@ from .eigen import (
 from .system import DiskSystem
 
 FloatArray = npt.NDArray[np.float64]
+ComplexArray = npt.NDArray[np.complex128]
 
 FLUTTER = "flutter"
 DIVERGENCE = "divergence"
+
+#: Frequency window (Hz) in which an unstable eigenvalue's continuation is sought: this
+#: floor plus LINK_DRIFT times the fastest drift of a wave, n_max / 60 Hz per rpm. A
+#: continuation that jumps more is a different zone (the link fails and is bisected).
+LINK_HZ = 0.15
+LINK_DRIFT = 0.3
+#: Two samples with the same unstable eigenvalue are trusted to bound one zone only when
+#: at most this far apart (rpm); wider, the middle is sampled (zones of two mode pairs at
+#: nearby frequencies, or a stable gap, hide otherwise).
+LINK_MAX_RPM = 15.0
+#: Opposite-sign branches closer than this fraction of their frequency at a grid speed
+#: count as a near-collision (extra samples are placed around it).
+NEAR_COLLISION_FRACTION = 0.02
+#: Extra eigenvalue solves the refinement may always spend (see ZoneOptions).
+SOLVE_BUDGET_FLOOR = 200
+#: A valley of an unstable branch's growth rate is sampled down to this width (rpm).
+DIP_WIDTH_RPM = 2.0
 
 
 @dataclass(frozen=True)
 class Zone:
     """An instability zone.
 
-    ``modes`` are the labels of the two branches that meet (seen just outside the start
-    edge); ``frequency_hz`` and ``max_growth_rate_1_s`` are taken at ``peak_rpm``.
-    ``open_start`` / ``open_end`` mark edges that are the ends of the searched range.
+    ``kind``: ``flutter`` (a complex pair, sigma > 0, frequency > 0) or ``divergence``
+    (a real eigenvalue > 0). ``modes`` are the labels of the two branches that meet (seen
+    just outside the start edge; of opposite Krein sign for flutter, the backward wave and
+    its own reflection at zero frequency for divergence); ``frequency_hz`` and
+    ``max_growth_rate_1_s`` are taken at ``peak_rpm``. ``open_start`` / ``open_end`` mark
+    edges that are the ends of the searched range.
     """
 
     kind: str
@@ -112,12 +149,31 @@ class ZoneOptions:
     growth_tolerance_1_s: sigma above this is unstable (1/s); the undamped model's
         round-off is ~1e-11 1/s.
     edge_tolerance_rpm: zone edges are bracketed to this width.
-    subgrid: extra points around each crossing of opposite-energy branches.
+    subgrid: extra samples either side of each near-collision of opposite-sign branches.
+    solve_budget_per_grid_point: the refinement stops after this many extra eigenvalue
+        solves per grid speed (plus SOLVE_BUDGET_FLOOR; a strongly buckled disk has
+        hundreds of kind changes); the map then warns with the widest bracket left.
     """
 
     growth_tolerance_1_s: float = 1e-6
     edge_tolerance_rpm: float = 0.1
     subgrid: int = 2
+    solve_budget_per_grid_point: int = 20
+
+
+@dataclass(frozen=True)
+class ZoneSearch:
+    """Result of :func:`find_zones`.
+
+    ``unresolved_rpm``: widest interval whose two samples still disagree when the solve
+    budget ran out (0: every edge is bracketed to the tolerance). ``det_roots_rpm``: speeds
+    where det K(Omega) changes sign (a real eigenvalue crosses zero).
+    """
+
+    zones: list[Zone]
+    evaluations: int
+    unresolved_rpm: float = 0.0
+    det_roots_rpm: tuple[float, ...] = ()
 
 
 class _Probe:
@@ -127,132 +183,175 @@ class _Probe:
         self.system, self.opts = system, opts
         self.tol0 = zero_mode_tolerance(system)
         self.evaluations = 0
-        self._all: dict[float, npt.NDArray[np.complex128]] = {}
+        self._all: dict[float, ComplexArray] = {}
+        self._sorted: list[float] = []
+        self.n_max = int(system.dofs.n.max())
 
-    def all(self, rpm: float) -> npt.NDArray[np.complex128]:
+    def all(self, rpm: float) -> ComplexArray:
         if rpm not in self._all:
             lam = eigenvalues(self.system, rad_s_from_rpm(rpm))
             self.evaluations += 1
             lam = lam[physical_eigenvalues(lam, self.tol0)]
             self._all[rpm] = lam[np.abs(lam) > self.tol0]
+            bisect.insort(self._sorted, rpm)
         return self._all[rpm]
 
-    def unstable(self, rpm: float) -> npt.NDArray[np.complex128]:
-        lam = self.all(rpm)
-        return lam[lam.real > self.opts.growth_tolerance_1_s]
-
     def from_modeset(self, ms: ModeSet) -> None:
+        if ms.speed_rpm not in self._all:
+            bisect.insort(self._sorted, ms.speed_rpm)
         self._all[ms.speed_rpm] = ms.eigenvalues[~ms.zero_mode]
 
-    def continuation(self, rpm: float, f_hz: float) -> complex:
-        """The eigenvalue at ``rpm`` nearest in frequency to ``f_hz`` (the branch's
-        continuation), stable or not."""
+    @property
+    def speeds(self) -> list[float]:
+        return list(self._sorted)
+
+    def neighbours(self, x0: float, x1: float) -> tuple[float | None, float | None]:
+        """The nearest samples at least (x1 - x0) / 2 below ``x0`` and above ``x1``."""
+        gap = 0.5 * (x1 - x0)
+        i = bisect.bisect_right(self._sorted, x0 - gap)
+        j = bisect.bisect_left(self._sorted, x1 + gap)
+        return (
+            self._sorted[i - 1] if i > 0 else None,
+            self._sorted[j] if j < len(self._sorted) else None,
+        )
+
+    def divergence_growth(self, rpm: float) -> float:
+        """Largest real eigenvalue (1/s), or -inf without real eigenvalues."""
         lam = self.all(rpm)
-        return complex(lam[_nearest(lam, f_hz)])
+        real = lam[np.abs(lam.imag) <= self.tol0]
+        return float(np.max(real.real, initial=-np.inf))
 
-    def growth_along(self, x0: float, f0: float, x1: float, f1: float) -> Callable[[float], float]:
-        """Signed growth (minus the tolerance) of the branch running from (x0, f0) to
-        (x1, f1), followed by linear interpolation of its frequency."""
+    def flutter(self, rpm: float) -> ComplexArray:
+        """Unstable complex eigenvalues (omega > 0)."""
+        lam = self.all(rpm)
+        tol = self.opts.growth_tolerance_1_s
+        return lam[(lam.imag > self.tol0) & (lam.real > tol)]
 
-        def g(x: float) -> float:
-            f = f0 + (f1 - f0) * (x - x0) / (x1 - x0) if x1 != x0 else f0
-            return self.continuation(x, f).real - self.opts.growth_tolerance_1_s
+    def window_hz(self, f_hz: float, drpm: float) -> float:
+        """Frequency window (Hz) in which an unstable eigenvalue at ``f_hz`` is continued
+        over ``drpm``: a floor plus a share of the fastest drift n_max Omega / (2 pi)."""
+        return LINK_HZ + LINK_DRIFT * self.n_max * abs(drpm) / 60.0
 
-        return g
-
-
-def _edge(growth: Callable[[float], float], lo: float, hi: float, tol: float) -> float:
-    """Zone edge between ``lo`` (stable, growth < 0) and ``hi`` (unstable, growth > 0).
-
-    Brent's method on the signed growth rate: it stays bracketed (so it is never worse
-    than bisection) and converges superlinearly where the growth rate crosses zero
-    smoothly (damped models). If ``lo`` is not clearly stable for this zone (another
-    zone's eigenvalue at a nearby frequency), the grid point ``hi`` is returned.
-    """
-    g_lo, g_hi = growth(lo), growth(hi)
-    if not (g_lo < 0 < g_hi):
-        return hi
-    return float(brentq(growth, lo, hi, xtol=tol, rtol=1e-12))
-
-
-def _nearest(lam: npt.NDArray[np.complex128], f_hz: float, exclude: set[int] | None = None) -> int:
-    """Index of the eigenvalue continuing a branch at frequency ``f_hz``: among those about
-    as near in frequency as the nearest (a flutter pair shares its frequency, +-sigma),
-    the least stable. -1 if none."""
-    d = np.abs(lam.imag / (2 * np.pi) - f_hz)
-    if exclude:
-        d[list(exclude)] = np.inf
-    if d.size == 0 or not np.isfinite(np.min(d)):
-        return -1
-    close = d <= 1.5 * np.min(d) + 0.3
-    return int(np.argmax(np.where(close, lam.real, -np.inf)))
-
-
-@dataclass
-class _Chain:
-    """Unstable eigenvalues of one zone at consecutive speeds, and the stable continuation
-    of its branch just after it (``after``: rpm and frequency in Hz)."""
-
-    speeds: list[float]
-    lams: list[complex]
-    after: tuple[float, float] | None = None
-
-    def freq(self, i: int) -> float:
-        return self.lams[i].imag / (2 * np.pi)
-
-    def slope(self, end: int) -> float:
-        """d f / d rpm at the start (end = 0) or the end (end = -1) of the chain."""
-        if len(self.speeds) < 2:
-            return 0.0
-        i, k = (0, 1) if end == 0 else (-2, -1)
-        return (self.freq(k) - self.freq(i)) / (self.speeds[k] - self.speeds[i])
-
-    def expected(self, rpm: float) -> float:
-        """Frequency (Hz) expected at ``rpm`` past the chain's end (linear extrapolation)."""
-        return self.freq(-1) + self.slope(-1) * (rpm - self.speeds[-1])
-
-
-def _chains(grid: Sequence[float], probe: _Probe) -> list[_Chain]:
-    """Follow unstable eigenvalues from speed to speed: a chain (zone) continues while the
-    eigenvalue nearest the extrapolated frequency (its branch) stays unstable."""
-    chains: list[_Chain] = []
-    open_chains: list[_Chain] = []
-    tol = probe.opts.growth_tolerance_1_s
-    for rpm in grid:
-        lam = probe.all(rpm)
+    def flutter_growth_near(self, rpm: float, f_hz: float, window: float) -> float:
+        """Largest sigma of complex eigenvalues within ``window`` Hz of ``f_hz`` (1/s)."""
+        lam = self.all(rpm)
         f = lam.imag / (2 * np.pi)
-        still_open = []
-        used: set[int] = set()
-        for ch in open_chains:
-            j = _nearest(lam, ch.expected(rpm), exclude=used)
-            if j >= 0 and lam[j].real > tol:
-                used.add(j)
-                ch.speeds.append(rpm)
-                ch.lams.append(complex(lam[j]))
-                still_open.append(ch)
+        sel = (lam.imag > self.tol0) & (np.abs(f - f_hz) <= window)
+        return float(np.max(lam.real[sel], initial=-np.inf))
+
+
+def _link(
+    probe: _Probe, x0: float, x1: float
+) -> tuple[list[tuple[int, int]], list[int], list[int]]:
+    """Match the unstable complex eigenvalues at ``x0`` to those at ``x1`` by frequency.
+
+    Returns the matched index pairs and the unmatched indices at x0 and at x1.
+    """
+    a, b = probe.flutter(x0), probe.flutter(x1)
+    fa, fb = a.imag / (2 * np.pi), b.imag / (2 * np.pi)
+    pairs: list[tuple[int, int]] = []
+    if a.size and b.size:
+        d = np.abs(fa[:, None] - fb[None, :])
+        win = np.array([probe.window_hz(f, x1 - x0) for f in fa])
+        d = np.where(d <= win[:, None], d, np.inf)
+        while np.isfinite(d).any():
+            i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+            pairs.append((int(i), int(j)))
+            d[i, :] = np.inf
+            d[:, j] = np.inf
+    used_a = {i for i, _ in pairs}
+    used_b = {j for _, j in pairs}
+    return (
+        pairs,
+        [i for i in range(a.size) if i not in used_a],
+        [j for j in range(b.size) if j not in used_b],
+    )
+
+
+def _bracket(
+    f: Callable[[float], float], lo: float, hi: float, f_lo: float, f_hi: float, tol: float
+) -> tuple[float, float]:
+    """Shrink [lo, hi] (either order) with f(lo) < 0 <= f(hi) to width <= tol.
+
+    Safeguarded secant (Illinois) steps on f, clipped half a tolerance inside the bracket,
+    with a bisection whenever two steps did not halve it: never slower than bisection,
+    superlinear where f is smooth. Non-finite values are treated as signs only.
+    """
+    width0 = abs(hi - lo)
+    steps = 0
+    last_width = width0
+    side = 0
+    while abs(hi - lo) > tol:
+        steps += 1
+        w = hi - lo
+        if steps % 2 == 0 and abs(w) > 0.5 * last_width:
+            x = 0.5 * (lo + hi)
+        elif math.isfinite(f_lo) and math.isfinite(f_hi) and f_hi != f_lo:
+            t = -f_lo / (f_hi - f_lo)
+            margin = min(0.45 * tol / abs(w), 0.5)
+            x = lo + float(np.clip(t, margin, 1.0 - margin)) * w
+        else:
+            x = 0.5 * (lo + hi)
+        if steps % 2 == 0:
+            last_width = abs(w)
+        fx = f(x)
+        if fx >= 0:
+            hi, f_hi = x, fx
+            if side == 1 and math.isfinite(f_lo):
+                f_lo *= 0.5
+            side = 1
+        else:
+            lo, f_lo = x, fx
+            if side == -1 and math.isfinite(f_hi):
+                f_hi *= 0.5
+            side = -1
+        if steps > 200:
+            break
+    return lo, hi
+
+
+def _critical_roots(system: DiskSystem, lo_rpm: float, hi_rpm: float, guesses: Sequence[float],
+                    step_rpm: float) -> list[float]:
+    """Speeds (rpm) where det K(Omega) changes sign: the full stiffness (with the
+    circulatory part of rotating damping) is singular and a real eigenvalue is zero.
+    Scanned with log-determinants (cheap) on a fine grid plus the conservative critical
+    speeds, then bisected to 1e-4 rpm."""
+
+    def sign(x: float) -> float:
+        s, _ = np.linalg.slogdet(system.stiffness(rad_s_from_rpm(x)))
+        return float(s)
+
+    pts = set(np.linspace(lo_rpm, hi_rpm, max(int((hi_rpm - lo_rpm) / step_rpm), 2) + 1).tolist())
+    for c in guesses:
+        for d in (-0.5, -0.01, 0.01, 0.5):
+            if lo_rpm <= c + d <= hi_rpm:
+                pts.add(c + d)
+    xs = sorted(pts)
+    sg = [sign(x) for x in xs]
+    roots = []
+    for (x0, s0), (x1, s1) in itertools.pairwise(zip(xs, sg, strict=True)):
+        if s0 == s1 or s0 == 0 or s1 == 0:
+            continue
+        a, b = x0, x1
+        while b - a > 1e-4:
+            m = 0.5 * (a + b)
+            if sign(m) == s0:
+                a = m
             else:
-                ch.after = (rpm, float(f[j]) if j >= 0 else ch.expected(rpm))
-        for new in np.flatnonzero(lam.real > tol).tolist():
-            if new not in used:
-                ch = _Chain([rpm], [complex(lam[new])])
-                chains.append(ch)
-                still_open.append(ch)
-        open_chains = still_open
-    return chains
+                b = m
+        roots.append(0.5 * (a + b))
+    return roots
 
 
-def _opposite_energy_crossings(
-    sets: Sequence[ModeSet], branches_idx: list[list[int]]
-) -> list[float]:
-    """Speeds (rpm) where branches of opposite Krein energy sign cross between two grid
-    speeds, by linear interpolation of their frequency difference: where a zone narrower
-    than the grid step would sit."""
-    paths = np.array(branches_idx, dtype=int)  # [branch, k]
+def _near_collisions(sets: Sequence[ModeSet], paths: list[list[int]]) -> list[float]:
+    """Speeds (rpm) where two tracked branches of opposite Krein energy sign cross, or come
+    within NEAR_COLLISION_FRACTION of their frequency, between two grid speeds."""
+    idx = np.array(paths, dtype=int)  # [branch, k]
     out: list[float] = []
     for k in range(len(sets) - 1):
         a, b = sets[k], sets[k + 1]
-        both = (paths[:, k] >= 0) & (paths[:, k + 1] >= 0)
-        i0, i1 = paths[both, k], paths[both, k + 1]
+        both = (idx[:, k] >= 0) & (idx[:, k + 1] >= 0)
+        i0, i1 = idx[both, k], idx[both, k + 1]
         e0, e1 = a.energy[i0], b.energy[i1]
         keep = (e0 != 0) & (e0 == e1)
         if not np.any(keep):
@@ -262,30 +361,190 @@ def _opposite_energy_crossings(
         f1 = b.eigenvalues[i1[keep]].imag
         d0 = f0[:, None] - f0[None, :]
         d1 = f1[:, None] - f1[None, :]
-        hit = (e[:, None] > e[None, :]) & (d0 * d1 < 0)
+        scale = NEAR_COLLISION_FRACTION * np.maximum(np.abs(f0)[:, None], np.abs(f0)[None, :])
+        opp = e[:, None] > e[None, :]
         x0, x1 = a.speed_rpm, b.speed_rpm
-        for i, j in zip(*np.nonzero(hit), strict=True):
+        cross = opp & (d0 * d1 < 0)
+        for i, j in zip(*np.nonzero(cross), strict=True):
             t = d0[i, j] / (d0[i, j] - d1[i, j])
             out.append(x0 + t * (x1 - x0))
+        near = opp & ~cross & (np.minimum(np.abs(d0), np.abs(d1)) < scale)
+        for i, j in zip(*np.nonzero(near), strict=True):
+            out.append(x0 if abs(d0[i, j]) < abs(d1[i, j]) else x1)
+            out.append(0.5 * (x0 + x1))
     return out
 
 
-def _divergence_candidates(system: DiskSystem, critical_rpm: Sequence[float]) -> list[float]:
-    """Speeds inside intervals between consecutive critical speeds where det K(Omega) < 0.
+class _Search:
+    """Refinement of the samples until every neighbouring pair is consistent."""
 
-    A negative stiffness determinant means an odd number of negative stiffness directions,
-    which gyroscopic coupling cannot stabilise (Kelvin-Tait-Chetaev): the characteristic
-    polynomial det(lambda^2 I + lambda C + K) is negative at 0 and positive at infinity,
-    so a real positive eigenvalue (divergence) exists there, damped or not.
-    """
-    out = []
-    crit = sorted(set(round(c, 6) for c in critical_rpm))
-    for lo, hi in itertools.pairwise(crit):
-        mid = 0.5 * (lo + hi)
-        sign, _ = np.linalg.slogdet(system.stiffness(rad_s_from_rpm(mid)))
-        if sign < 0:
-            out.extend([lo + 0.25 * (hi - lo), mid, lo + 0.75 * (hi - lo)])
-    return out
+    def __init__(self, probe: _Probe, lo: float, hi: float) -> None:
+        self.probe, self.lo, self.hi = probe, lo, hi
+        self.tol = probe.opts.edge_tolerance_rpm
+        self.gtol = probe.opts.growth_tolerance_1_s
+        #: Below this width a valley of the growth rate is refined only if a parabola
+        #: through it reaches the tolerance.
+        self.dip_width = DIP_WIDTH_RPM
+
+    def run(self, budget: int) -> float:
+        """Refine (widest inconsistent interval first) until every neighbouring pair of
+        samples agrees or is within the tolerance, or ``budget`` more eigenvalue solves
+        were spent. Returns the widest interval left unresolved (0 if none)."""
+        speeds = [x for x in self.probe.speeds if self.lo <= x <= self.hi]
+        todo = [(-(x1 - x0), x0, x1) for x0, x1 in itertools.pairwise(speeds)]
+        heapq.heapify(todo)
+        stop = self.probe.evaluations + budget
+        while todo:
+            if self.probe.evaluations >= stop:
+                break
+            _, x0, x1 = heapq.heappop(todo)
+            if x1 - x0 <= self.tol:
+                continue
+            split = self._split(x0, x1)
+            if split is None:
+                continue
+            a, b = split
+            pts = sorted({x0, a, b, x1})
+            for u, v in itertools.pairwise(pts):
+                heapq.heappush(todo, (-(v - u), u, v))
+        left = [-w for w, x0, x1 in todo if -w > self.tol and self._split_free(x0, x1)]
+        return max(left, default=0.0)
+
+    def _split_free(self, x0: float, x1: float) -> bool:
+        """Whether [x0, x1] is inconsistent, without new solves (for the report)."""
+        p = self.probe
+        if (p.divergence_growth(x0) > self.gtol) != (p.divergence_growth(x1) > self.gtol):
+            return True
+        _, gone, new = _link(p, x0, x1)
+        return bool(gone or new)
+
+    def _split(self, x0: float, x1: float) -> tuple[float, float] | None:
+        """None if the samples x0, x1 agree; else a bracket (a, b) inside [x0, x1] around
+        one change (width <= tol), or the mid-point twice when no change brackets."""
+        p = self.probe
+        g0, g1 = p.divergence_growth(x0), p.divergence_growth(x1)
+        if (g0 > self.gtol) != (g1 > self.gtol):
+
+            def fd(x: float) -> float:
+                g = p.divergence_growth(x) - self.gtol
+                return g if math.isfinite(g) else -1.0
+
+            return self._locate(fd, x0, x1, g0 > self.gtol)
+        if g0 > self.gtol:
+            dip = self._dip(x0, x1, g0, g1, p.divergence_growth)
+            if dip is not None:
+                return dip
+        pairs, gone, new = _link(p, x0, x1)
+        for side, items in ((0, gone), (1, new)):
+            for i in items:
+                lam = (p.flutter(x0) if side == 0 else p.flutter(x1))[i]
+                f_hz = lam.imag / (2 * np.pi)
+                win = p.window_hz(f_hz, x1 - x0)
+
+                def ff(x: float, f_hz: float = f_hz, win: float = win) -> float:
+                    g = p.flutter_growth_near(x, f_hz, win) - self.gtol
+                    return g if math.isfinite(g) else -1.0
+
+                return self._locate(ff, x0, x1, side == 0)
+        a, b = p.flutter(x0), p.flutter(x1)
+        if pairs and x1 - x0 > LINK_MAX_RPM:
+            m = 0.5 * (x0 + x1)
+            p.all(m)
+            return m, m
+        for i, j in pairs:
+            f_hz = 0.5 * (a[i].imag + b[j].imag) / (2 * np.pi)
+            win = p.window_hz(f_hz, x1 - x0)
+
+            def gf(x: float, f_hz: float = f_hz, win: float = win) -> float:
+                return p.flutter_growth_near(x, f_hz, win)
+
+            dip = self._dip(x0, x1, float(a[i].real), float(b[j].real), gf)
+            if dip is not None:
+                return dip
+        return None
+
+    def _dip(
+        self, x0: float, x1: float, g0: float, g1: float, growth: Callable[[float], float]
+    ) -> tuple[float, float] | None:
+        """A sample inside [x0, x1] if the growth rate, unstable at both ends, may dip
+        below the tolerance in between (a stable gap between two zones of the same
+        branch): a parabola through this interval and a neighbouring sample has its
+        minimum inside and below a quarter of the end values."""
+        left, right = self.probe.neighbours(x0, x1)
+        for x2 in (left, right):
+            if x2 is None:
+                continue
+            g2 = growth(x2)
+            if not math.isfinite(g2):
+                continue
+            xs = np.array([x0, x1, x2])
+            c2, c1, _ = np.polyfit(xs - x0, np.array([g0, g1, g2]), 2)
+            if c2 <= 0:
+                continue
+            xv = x0 - c1 / (2 * c2)
+            if not x0 < xv < x1:
+                continue
+            gv = g0 - c1 * c1 / (4 * c2)
+            w = x1 - x0
+            if gv < self.gtol or (gv < min(g0, g1) and w > self.dip_width):
+                m = float(np.clip(xv, x0 + 0.2 * w, x1 - 0.2 * w))
+                self.probe.all(m)
+                return m, m
+        return None
+
+    def _locate(
+        self, f: Callable[[float], float], x0: float, x1: float, unstable_at_x0: bool
+    ) -> tuple[float, float]:
+        f0, f1 = f(x0), f(x1)
+        if unstable_at_x0 and f0 >= 0 > f1:
+            a, b = _bracket(f, x1, x0, f1, f0, self.tol)
+        elif not unstable_at_x0 and f1 >= 0 > f0:
+            a, b = _bracket(f, x0, x1, f0, f1, self.tol)
+        else:
+            m = 0.5 * (x0 + x1)
+            self.probe.all(m)
+            return m, m
+        return (min(a, b), max(a, b))
+
+
+def _runs(
+    probe: _Probe, speeds: list[float]
+) -> tuple[list[list[int]], list[list[tuple[int, complex]]]]:
+    """Divergence runs (sample indices) and flutter chains ((sample index, eigenvalue))."""
+    gtol = probe.opts.growth_tolerance_1_s
+    div: list[list[int]] = []
+    for k, x in enumerate(speeds):
+        if probe.divergence_growth(x) > gtol:
+            if div and div[-1][-1] == k - 1:
+                div[-1].append(k)
+            else:
+                div.append([k])
+    chains: list[list[tuple[int, complex]]] = []
+    open_: dict[int, list[tuple[int, complex]]] = {}
+    for k, x in enumerate(speeds):
+        lam = probe.flutter(x)
+        if k == 0:
+            open_ = {}
+            for j in range(lam.size):
+                ch = [(k, complex(lam[j]))]
+                chains.append(ch)
+                open_[j] = ch
+            continue
+        pairs, _, new = _link(probe, speeds[k - 1], x)
+        nxt: dict[int, list[tuple[int, complex]]] = {}
+        for i, j in pairs:
+            ch = open_.get(i)
+            if ch is None:
+                ch = []
+                chains.append(ch)
+            ch.append((k, complex(lam[j])))
+            nxt[j] = ch
+        for j in new:
+            ch = [(k, complex(lam[j]))]
+            chains.append(ch)
+            nxt[j] = ch
+        open_ = nxt
+    return div, chains
 
 
 def find_zones(
@@ -294,90 +553,138 @@ def find_zones(
     paths: list[list[int]],
     critical_rpm: Sequence[float] = (),
     opts: ZoneOptions | None = None,
-) -> tuple[list[Zone], int]:
+    critical_modes: Sequence[tuple[int, int]] = (),
+) -> ZoneSearch:
     """Instability zones over the speed range of ``sets`` (a sweep grid in rpm).
 
-    ``critical_rpm``: the guided critical speeds, where divergence zones may open.
+    ``critical_rpm``: the guided critical speeds (conservative stiffness), used as starting
+    guesses for the roots of det K; ``critical_modes``: their (n, s), to name divergence.
 
-    Returns the zones sorted by start speed and the number of extra eigenvalue solves.
+    Returns the zones sorted by start speed, the number of extra eigenvalue solves, the
+    widest bracket the solve budget left unresolved and the roots of det K (rpm).
     """
     opts = opts or ZoneOptions()
     probe = _Probe(system, opts)
     for ms in sets:
         probe.from_modeset(ms)
     grid = [ms.speed_rpm for ms in sets]
-    # Where a zone narrower than the grid step could hide between stable grid points: at
-    # each crossing of opposite-energy branches, and a few points around it.
-    extra: list[float] = []
-    step = (grid[-1] - grid[0]) / max(len(grid) - 1, 1)
-    for x in _opposite_energy_crossings(sets, paths):
-        offsets = np.linspace(-0.5, 0.5, opts.subgrid) * step / 4 if opts.subgrid > 1 else [0.0]
-        extra.extend(float(np.clip(x + o, grid[0], grid[-1])) for o in (0.0, *offsets))
-    extra.extend(_divergence_candidates(system, critical_rpm))
-    # Above the first critical speed (below it every stiffness direction is positive and
-    # nothing can flutter), also look between every two stable grid speeds: a zone wider
-    # than half a grid step cannot be missed even where the crossing went unseen.
-    first = min(critical_rpm, default=math.inf)
-    for a, b in itertools.pairwise(grid):
-        if b > first and probe.unstable(a).size == 0 and probe.unstable(b).size == 0:
-            extra.append(0.5 * (a + b))
-    speeds = sorted(set(grid) | set(extra))
-    zones = []
-    for ch in _chains(speeds, probe):
-        zones.append(_refine(ch, speeds, sets, probe, opts))
-    zones.sort(key=lambda z: z.start_rpm)
-    return zones, probe.evaluations
+    lo, hi = grid[0], grid[-1]
+    step = (hi - lo) / max(len(grid) - 1, 1)
+    half = 0.45 * opts.edge_tolerance_rpm
+    roots = _critical_roots(system, lo, hi, critical_rpm, step / 4)
+    for r in roots:
+        for x in (r - half, r + half):
+            if lo <= x <= hi:
+                probe.all(float(x))
+    for x in _near_collisions(sets, paths):
+        offs = np.linspace(-0.5, 0.5, opts.subgrid) * step / 4 if opts.subgrid > 1 else [0.0]
+        for o in (0.0, *offs):
+            probe.all(float(np.clip(x + o, lo, hi)))
+    budget = SOLVE_BUDGET_FLOOR + opts.solve_budget_per_grid_point * len(grid)
+    unresolved = _Search(probe, lo, hi).run(budget)
+    speeds = [x for x in probe.speeds if lo <= x <= hi]
+    div, chains = _runs(probe, speeds)
+    zones = [_divergence_zone(probe, speeds, run, roots, critical_rpm, critical_modes) for run in div]
+    zones += [_flutter_zone(probe, speeds, ch, sets) for ch in chains]
+    zones.sort(key=lambda z: (z.start_rpm, z.end_rpm))
+    return ZoneSearch(zones, probe.evaluations, unresolved, tuple(roots))
 
 
-def _refine(
-    ch: _Chain, speeds: list[float], sets: Sequence[ModeSet], probe: _Probe, opts: ZoneOptions
+def _edges(speeds: list[float], i0: int, i1: int) -> tuple[float, float, bool, bool]:
+    open_start, open_end = i0 == 0, i1 == len(speeds) - 1
+    start = speeds[0] if open_start else 0.5 * (speeds[i0 - 1] + speeds[i0])
+    end = speeds[-1] if open_end else 0.5 * (speeds[i1] + speeds[i1 + 1])
+    return start, end, open_start, open_end
+
+
+def _divergence_zone(
+    probe: _Probe,
+    speeds: list[float],
+    run: list[int],
+    roots: Sequence[float],
+    critical_rpm: Sequence[float],
+    critical_modes: Sequence[tuple[int, int]],
 ) -> Zone:
-    i0 = speeds.index(ch.speeds[0])
-    i1 = speeds.index(ch.speeds[-1])
-    open_start = i0 == 0
-    open_end = i1 == len(speeds) - 1
-    start, end = speeds[i0], speeds[i1]
-    if not open_start:
-        x_before = speeds[i0 - 1]
-        guess = ch.freq(0) + ch.slope(0) * (x_before - speeds[i0])
-        f_before = probe.continuation(x_before, guess).imag / (2 * np.pi)
-        g = probe.growth_along(x_before, f_before, speeds[i0], ch.freq(0))
-        start = _edge(g, x_before, speeds[i0], opts.edge_tolerance_rpm)
-    if not open_end:
-        x_after, f_after = ch.after if ch.after is not None else (speeds[i1 + 1], ch.freq(-1))
-        g = probe.growth_along(x_after, f_after, speeds[i1], ch.freq(-1))
-        end = _edge(g, x_after, speeds[i1], opts.edge_tolerance_rpm)
-    f0 = ch.freq(0)
-    # Peak growth: the chain's samples plus a few points inside narrow zones.
-    cand = list(zip(ch.speeds, ch.lams, strict=True))
-    if len(cand) < 4:
-        for x in np.linspace(start, end, 5)[1:-1]:
-            f = f0 + ch.slope(0) * (float(x) - ch.speeds[0])
-            cand.append((float(x), probe.continuation(float(x), f)))
-    peak_rpm, peak = max(cand, key=lambda c: c[1].real)
-    modes = _meeting_modes(probe.system, sets, end if open_start else start, f0, open_start)
-    kind = DIVERGENCE if abs(peak.imag) <= probe.tol0 else FLUTTER
+    start, end, open_start, open_end = _edges(speeds, run[0], run[-1])
+    growth = [probe.divergence_growth(speeds[k]) for k in run]
+    k = int(np.argmax(growth))
+    modes: tuple[str, ...] = ()
+    if critical_modes:
+        at = end if open_start else start
+        j = int(np.argmin([abs(c - at) for c in critical_rpm]))
+        n, s = critical_modes[j]
+        modes = (mode_label(Wave.BW, n, s), mode_label(Wave.RW, n, s)) if n > 0 else (
+            mode_label(Wave.ST, n, s),
+        ) * 2
     return Zone(
-        kind=kind,
+        kind=DIVERGENCE,
         start_rpm=float(start),
         end_rpm=float(end),
         modes=modes,
-        frequency_hz=float(abs(peak.imag) / (2 * np.pi)),
+        frequency_hz=0.0,
+        max_growth_rate_1_s=float(growth[k]),
+        peak_rpm=float(speeds[run[k]]),
+        open_start=open_start,
+        open_end=open_end,
+        start_frequency_hz=0.0,
+        end_frequency_hz=0.0,
+    )
+
+
+def _flutter_zone(
+    probe: _Probe, speeds: list[float], ch: list[tuple[int, complex]], sets: Sequence[ModeSet]
+) -> Zone:
+    i0, i1 = ch[0][0], ch[-1][0]
+    start, end, open_start, open_end = _edges(speeds, i0, i1)
+    cand = [(speeds[k], lam) for k, lam in ch]
+    if len(cand) < 4 and end - start > 0:
+        # A narrow zone: a few interior points for its peak growth.
+        f_lo, f_hi = ch[0][1].imag / (2 * np.pi), ch[-1][1].imag / (2 * np.pi)
+        for x in np.linspace(start, end, 5)[1:-1]:
+            f = f_lo + (f_hi - f_lo) * (float(x) - start) / (end - start)
+            lam = probe.all(float(x))
+            sel = lam.imag > probe.tol0
+            if np.any(sel):
+                j = np.flatnonzero(sel)[np.argmin(np.abs(lam.imag[sel] / (2 * np.pi) - f))]
+                cand.append((float(x), complex(lam[j])))
+    peak_rpm, peak = max(cand, key=lambda c: c[1].real)
+    f0 = ch[0][1].imag / (2 * np.pi)
+    f1 = ch[-1][1].imag / (2 * np.pi)
+    modes = _meeting_modes(probe.system, sets, end if open_start else start, f1 if open_start else f0, open_start)
+    return Zone(
+        kind=FLUTTER,
+        start_rpm=float(start),
+        end_rpm=float(end),
+        modes=modes,
+        frequency_hz=float(peak.imag / (2 * np.pi)),
         max_growth_rate_1_s=float(peak.real),
         peak_rpm=float(peak_rpm),
         open_start=open_start,
         open_end=open_end,
-        start_frequency_hz=abs(ch.freq(0)),
-        end_frequency_hz=abs(ch.freq(-1)),
+        start_frequency_hz=float(f0),
+        end_frequency_hz=float(f1),
     )
+
+
+def _krein_label(ms: ModeSet, j: int) -> str:
+    """Label of eigenvector j with its wave type from the Krein sign: negative energy is
+    the reflected wave; positive energy is forward above n Omega, else backward."""
+    n, s = int(ms.n[j]), int(ms.s[j])
+    if n == 0:
+        return mode_label(Wave.ST, n, s)
+    if ms.energy[j] < 0:
+        return mode_label(Wave.RW, n, s)
+    if ms.eigenvalues[j].imag > n * ms.speed_rad_s:
+        return mode_label(Wave.FW, n, s)
+    return mode_label(Wave.BW, n, s)
 
 
 def _meeting_modes(
     system: DiskSystem, sets: Sequence[ModeSet], edge_rpm: float, f_hz: float, after: bool
 ) -> tuple[str, ...]:
-    """Labels of the two eigenvalues nearest ``f_hz`` at the labelled grid speed just
-    outside the zone edge (before it, or after it when ``after``): there the two modes
-    are still apart; at the edge itself their eigenvectors coalesce.
+    """Labels of the two branches of opposite Krein sign nearest ``f_hz`` at the labelled
+    grid speed just outside the zone edge (before it, or after it when ``after``): there
+    the two modes are still apart; at the edge itself their eigenvectors coalesce.
 
     Two strongly guided mixtures can read as the same mode; then the one carrying less of
     that mode is named by its next strongest one (a zone is where two modes meet).
@@ -387,10 +694,16 @@ def _meeting_modes(
     if outside.size == 0:
         return ()
     ms = sets[int(outside[0] if after else outside[-1])]
-    idx = np.flatnonzero(~ms.zero_mode)
-    order = [int(j) for j in idx[np.argsort(np.abs(ms.freq_hz[idx] - f_hz))[:2]]]
-    labels = {j: ms.labels()[j] for j in order}
-    if len(order) == 2 and labels[order[0]] == labels[order[1]]:
+    order: list[int] = []
+    for sign in (1, -1):
+        idx = np.flatnonzero(~ms.zero_mode & (ms.energy == sign))
+        if idx.size:
+            order.append(int(idx[np.argmin(np.abs(ms.freq_hz[idx] - f_hz))]))
+    if len(order) < 2:
+        idx = np.flatnonzero(~ms.zero_mode)
+        order = [int(j) for j in idx[np.argsort(np.abs(ms.freq_hz[idx] - f_hz))[:2]]]
+    labels = {j: _krein_label(ms, j) for j in order}
+    if len(order) == 2 and (ms.n[order[0]], ms.s[order[0]]) == (ms.n[order[1]], ms.s[order[1]]):
         a, b = order
         key = int(ms.n[a]) * (int(system.dofs.s.max()) + 1) + int(ms.s[a])
         share = mode_shares(system, ms.vectors[:, order])[key]
