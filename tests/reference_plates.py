@@ -506,8 +506,9 @@ def complete_free_lambda2(n: int, nu: float, count: int) -> np.ndarray:
 # every change, the brute-force way the project's zone finder must reproduce.
 
 
-def _lame(r: np.ndarray, a: float, b: float, nu: float, rho: float, omega: float,
-          p_a: float, p_b: float) -> tuple[np.ndarray, np.ndarray]:
+def _lame(
+    r: np.ndarray, a: float, b: float, nu: float, rho: float, omega: float, p_a: float, p_b: float
+) -> tuple[np.ndarray, np.ndarray]:
     """sigma_r, sigma_theta (Pa): rotation (free edges) plus edge tractions p_a, p_b."""
     c = (3.0 + nu) / 8.0 * rho * omega**2
     sr = c * (a * a + b * b - a * a * b * b / r**2 - r**2)
@@ -539,9 +540,8 @@ class ReferenceSpinningDisk:
         Chebyshev polynomials used for the radial Ritz problem.
     """
 
-    def __init__(self, a, b, h, E, nu, rho, guides, N, S, zeta=0.0, p_a=0.0, p_b=0.0,
-                 terms=20):
-        from numpy.polynomial import chebyshev as C
+    def __init__(self, a, b, h, E, nu, rho, guides, N, S, zeta=0.0, p_a=0.0, p_b=0.0, terms=20):
+        from numpy.polynomial import chebyshev as cheb
 
         self.N, self.S = N, S
         D = E * h**3 / (12.0 * (1.0 - nu * nu))
@@ -549,11 +549,11 @@ class ReferenceSpinningDisk:
         x, wx = np.polynomial.legendre.leggauss(80)
         r = 0.5 * (b - a) * x + 0.5 * (a + b)
         w = 0.5 * (b - a) * wx * r  # int f r dr
-        V = C.chebvander(x, terms - 1)
+        V = cheb.chebvander(x, terms - 1)
         dx = 2.0 / (b - a)
         eye = np.eye(terms)
-        V1 = np.stack([C.chebval(x, C.chebder(eye[j], 1)) for j in range(terms)], 1) * dx
-        V2 = np.stack([C.chebval(x, C.chebder(eye[j], 2)) for j in range(terms)], 1) * dx**2
+        V1 = np.stack([cheb.chebval(x, cheb.chebder(eye[j], 1)) for j in range(terms)], 1) * dx
+        V2 = np.stack([cheb.chebval(x, cheb.chebder(eye[j], 2)) for j in range(terms)], 1) * dx**2
         rr = r[:, None]
         sc_r, sc_t = _lame(r, a, b, nu, rho, 1.0, 0.0, 0.0)
         se_r, se_t = _lame(r, a, b, nu, rho, 0.0, p_a, p_b)
@@ -569,9 +569,11 @@ class ReferenceSpinningDisk:
             Kb += 2 * (1 - nu) * n * n * (tw * ww).T @ tw
             Kb = D * cn * 0.5 * (Kb + Kb.T)
             Mb = rho_h * cn * (V * ww).T @ V
-            lam2, vec = np.linalg.eigh(np.linalg.solve(np.linalg.cholesky(Mb), np.eye(terms))
-                                       @ Kb @ np.linalg.solve(np.linalg.cholesky(Mb),
-                                                              np.eye(terms)).T)
+            lam2, vec = np.linalg.eigh(
+                np.linalg.solve(np.linalg.cholesky(Mb), np.eye(terms))
+                @ Kb
+                @ np.linalg.solve(np.linalg.cholesky(Mb), np.eye(terms)).T
+            )
             Linv = np.linalg.solve(np.linalg.cholesky(Mb), np.eye(terms))
             vec = Linv.T @ vec[:, : S + 1]
             lam2 = lam2[: S + 1]
@@ -618,11 +620,11 @@ class ReferenceSpinningDisk:
             self.Cg += c * np.outer(phi, phi)
 
     def shape(self, r, theta, dofs):
-        from numpy.polynomial import chebyshev as C
+        from numpy.polynomial import chebyshev as cheb
 
         a, b, terms = self._cheb
         x = (2.0 * r - a - b) / (b - a)
-        v = C.chebvander(np.array([x]), terms - 1)[0]
+        v = cheb.chebvander(np.array([x]), terms - 1)[0]
         out = []
         for n, k in dofs:
             R = v @ self._blocks[n]["coef"]
@@ -664,7 +666,9 @@ def reference_unstable_intervals(disk, lo_rpm, hi_rpm, step_rpm=1.0, tol_rpm=0.0
     out = {}
     for kind, i in (("flutter", 0), ("divergence", 1)):
         edges = []
-        for (x0, s0), (x1, s1) in zip(zip(xs, states), zip(xs[1:], states[1:])):
+        for (x0, s0), (x1, s1) in zip(
+            zip(xs, states, strict=True), zip(xs[1:], states[1:], strict=True), strict=False
+        ):
             if s0[i] != s1[i]:
                 u, v = float(x0), float(x1)
                 while v - u > tol_rpm:

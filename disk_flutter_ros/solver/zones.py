@@ -56,7 +56,12 @@ DIVERGENCE = "divergence"
 #: floor plus LINK_DRIFT times the fastest drift of a wave, n_max / 60 Hz per rpm. A
 #: continuation that jumps more is a different zone (the link fails and is bisected).
 LINK_HZ = 0.15
-LINK_DRIFT = 0.3
+LINK_DRIFT = 1.0
+#: With the branch's own slope known, the extra allowance (share of the fastest drift).
+LINK_CURVATURE = 0.05
+#: Without a known slope, a continuation within the fastest drift is accepted only over
+#: steps up to this (rpm).
+LINK_UNKNOWN_RPM = 5.0
 #: Two samples with the same unstable eigenvalue are trusted to bound one zone only when
 #: at most this far apart (rpm); wider, the middle is sampled (zones of two mode pairs at
 #: nearby frequencies, or a stable gap, hide otherwise).
@@ -64,6 +69,14 @@ LINK_MAX_RPM = 15.0
 #: Opposite-sign branches closer than this fraction of their frequency at a grid speed
 #: count as a near-collision (extra samples are placed around it).
 NEAR_COLLISION_FRACTION = 0.02
+#: Regula-falsi steps (eigenvalue solves) spent following each predicted meeting of
+#: opposite-sign branches, and the bracket width (rpm) at which it stops.
+CHASE_STEPS = 8
+CHASE_WIDTH_RPM = 1.0
+#: Predicted meetings closer than this (rpm) are followed once.
+SEED_MERGE_RPM = 1.0
+#: Half-width (rpm) of the extra samples around a near-collision (ZoneOptions.subgrid).
+SEED_OFFSET_RPM = 1.0
 #: Extra eigenvalue solves the refinement may always spend (see ZoneOptions).
 SOLVE_BUDGET_FLOOR = 200
 #: A valley of an unstable branch's growth rate is sampled down to this width (rpm).
@@ -149,7 +162,8 @@ class ZoneOptions:
     growth_tolerance_1_s: sigma above this is unstable (1/s); the undamped model's
         round-off is ~1e-11 1/s.
     edge_tolerance_rpm: zone edges are bracketed to this width.
-    subgrid: extra samples either side of each near-collision of opposite-sign branches.
+    subgrid: samples (besides the crossing itself) spread over +-SEED_OFFSET_RPM around
+        each near-collision of opposite-sign branches (0 or 1: the crossing alone).
     solve_budget_per_grid_point: the refinement stops after this many extra eigenvalue
         solves per grid speed (plus SOLVE_BUDGET_FLOOR; a strongly buckled disk has
         hundreds of kind changes); the map then warns with the widest bracket left.
@@ -157,7 +171,7 @@ class ZoneOptions:
 
     growth_tolerance_1_s: float = 1e-6
     edge_tolerance_rpm: float = 0.1
-    subgrid: int = 2
+    subgrid: int = 0
     solve_budget_per_grid_point: int = 20
 
 
@@ -205,6 +219,11 @@ class _Probe:
     def speeds(self) -> list[float]:
         return list(self._sorted)
 
+    @property
+    def sorted_speeds(self) -> list[float]:
+        """The sampled speeds, sorted (the live list: do not modify)."""
+        return self._sorted
+
     def neighbours(self, x0: float, x1: float) -> tuple[float | None, float | None]:
         """The nearest samples at least (x1 - x0) / 2 below ``x0`` and above ``x1``."""
         gap = 0.5 * (x1 - x0)
@@ -240,23 +259,71 @@ class _Probe:
         return float(np.max(lam.real[sel], initial=-np.inf))
 
 
+def _slope(probe: _Probe, x: float, f_hz: float, x_other: float) -> float | None:
+    """d f / d rpm (Hz/rpm) of the unstable eigenvalue at (x, f_hz), from the sample just
+    beyond x on the side away from ``x_other`` (None if the branch is not unstable there)."""
+    xs = probe.sorted_speeds
+    i = bisect.bisect_left(xs, x)
+    k = i - 1 if x_other > x else i + 1
+    if not 0 <= k < len(xs):
+        return None
+    xn = xs[k]
+    lam = probe.flutter(xn)
+    if lam.size == 0:
+        return None
+    f = lam.imag / (2 * np.pi)
+    j = int(np.argmin(np.abs(f - f_hz)))
+    if abs(f[j] - f_hz) > probe.window_hz(f_hz, xn - x):
+        return None
+    return float((f_hz - f[j]) / (x - xn))
+
+
 def _link(
     probe: _Probe, x0: float, x1: float
 ) -> tuple[list[tuple[int, int]], list[int], list[int]]:
     """Match the unstable complex eigenvalues at ``x0`` to those at ``x1`` by frequency.
 
-    Returns the matched index pairs and the unmatched indices at x0 and at x1.
+    Each one at x0 is continued along its own slope (from the sample before x0) when it
+    has one there, within LINK_HZ plus a share of the change; else within the fastest
+    drift of a wave. Returns the matched index pairs and the unmatched indices at x0 and
+    at x1.
     """
     a, b = probe.flutter(x0), probe.flutter(x1)
     fa, fb = a.imag / (2 * np.pi), b.imag / (2 * np.pi)
     pairs: list[tuple[int, int]] = []
     if a.size and b.size:
-        d = np.abs(fa[:, None] - fb[None, :])
-        win = np.array([probe.window_hz(f, x1 - x0) for f in fa])
-        d = np.where(d <= win[:, None], d, np.inf)
+        w = x1 - x0
+        drift = probe.n_max * abs(w) / 60.0
+        d = np.zeros((a.size, b.size))
+        known = np.zeros((a.size, b.size), dtype=bool)
+        ok = np.ones((a.size, b.size), dtype=bool)
+        # Continue each end along its own slope (the one at x0 forward, the one at x1
+        # backward) where the sample beyond it has the branch.
+        for i, f in enumerate(fa):
+            slope = _slope(probe, x0, float(f), x1)
+            if slope is not None:
+                dev = np.abs(fb - (f + slope * w))
+                ok[i] &= dev <= LINK_HZ + 0.25 * abs(slope * w) + LINK_CURVATURE * drift
+                d[i] = np.maximum(d[i], dev)
+                known[i] = True
+        for j, f in enumerate(fb):
+            slope = _slope(probe, x1, float(f), x0)
+            if slope is not None:
+                dev = np.abs(fa - (f - slope * w))
+                ok[:, j] &= dev <= LINK_HZ + 0.25 * abs(slope * w) + LINK_CURVATURE * drift
+                d[:, j] = np.maximum(d[:, j], dev)
+                known[:, j] = True
+        # Neither slope known: within the fastest drift over a short step, else tightly
+        # (the step is then bisected until a slope is known or the step is short).
+        plain = np.abs(fa[:, None] - fb[None, :])
+        free = LINK_HZ + (drift if abs(w) <= LINK_UNKNOWN_RPM else LINK_CURVATURE * drift)
+        ok &= known | (plain <= free)
+        d = np.where(known, d, plain)
+        d = np.where(ok, d, np.inf)
         while np.isfinite(d).any():
-            i, j = np.unravel_index(int(np.argmin(d)), d.shape)
-            pairs.append((int(i), int(j)))
+            ii, jj = np.unravel_index(int(np.argmin(d)), d.shape)
+            i, j = int(ii), int(jj)
+            pairs.append((i, j))
             d[i, :] = np.inf
             d[:, j] = np.inf
     used_a = {i for i, _ in pairs}
@@ -273,26 +340,25 @@ def _bracket(
 ) -> tuple[float, float]:
     """Shrink [lo, hi] (either order) with f(lo) < 0 <= f(hi) to width <= tol.
 
-    Safeguarded secant (Illinois) steps on f, clipped half a tolerance inside the bracket,
-    with a bisection whenever two steps did not halve it: never slower than bisection,
-    superlinear where f is smooth. Non-finite values are treated as signs only.
+    Safeguarded secant (Illinois) steps on f, kept at least 0.45 tol inside the bracket,
+    with a bisection whenever two steps did not halve it or a value is NaN (the branch is
+    absent there: a sign, not a number): never slower than bisection, superlinear where
+    f is smooth.
     """
-    width0 = abs(hi - lo)
     steps = 0
-    last_width = width0
+    last_width = abs(hi - lo)
     side = 0
-    while abs(hi - lo) > tol:
+    while abs(hi - lo) > tol and steps < 200:
         steps += 1
         w = hi - lo
-        if steps % 2 == 0 and abs(w) > 0.5 * last_width:
+        secant = math.isfinite(f_lo) and math.isfinite(f_hi) and f_hi != f_lo
+        if not secant or (steps % 3 == 0 and abs(w) > 0.5 * last_width):
             x = 0.5 * (lo + hi)
-        elif math.isfinite(f_lo) and math.isfinite(f_hi) and f_hi != f_lo:
+        else:
             t = -f_lo / (f_hi - f_lo)
             margin = min(0.45 * tol / abs(w), 0.5)
             x = lo + float(np.clip(t, margin, 1.0 - margin)) * w
-        else:
-            x = 0.5 * (lo + hi)
-        if steps % 2 == 0:
+        if steps % 3 == 0:
             last_width = abs(w)
         fx = f(x)
         if fx >= 0:
@@ -305,13 +371,12 @@ def _bracket(
             if side == -1 and math.isfinite(f_hi):
                 f_hi *= 0.5
             side = -1
-        if steps > 200:
-            break
     return lo, hi
 
 
-def _critical_roots(system: DiskSystem, lo_rpm: float, hi_rpm: float, guesses: Sequence[float],
-                    step_rpm: float) -> list[float]:
+def _critical_roots(
+    system: DiskSystem, lo_rpm: float, hi_rpm: float, guesses: Sequence[float], step_rpm: float
+) -> list[float]:
     """Speeds (rpm) where det K(Omega) changes sign: the full stiffness (with the
     circulatory part of rotating damping) is singular and a real eigenvalue is zero.
     Scanned with log-determinants (cheap) on a fine grid plus the conservative critical
@@ -343,36 +408,199 @@ def _critical_roots(system: DiskSystem, lo_rpm: float, hi_rpm: float, guesses: S
     return roots
 
 
-def _near_collisions(sets: Sequence[ModeSet], paths: list[list[int]]) -> list[float]:
-    """Speeds (rpm) where two tracked branches of opposite Krein energy sign cross, or come
-    within NEAR_COLLISION_FRACTION of their frequency, between two grid speeds."""
-    idx = np.array(paths, dtype=int)  # [branch, k]
+def _lagrange(nodes: Sequence[float], t: FloatArray) -> FloatArray:
+    """Weights [len(t), len(nodes)] of the Lagrange interpolant through ``nodes`` at t."""
+    W = np.ones((t.size, len(nodes)))
+    for j, xj in enumerate(nodes):
+        for m, xm in enumerate(nodes):
+            if m != j:
+                W[:, j] *= (t - xm) / (xj - xm)
+    return W
+
+
+#: Points per grid interval at which the interpolated branch frequencies are compared.
+SCREEN_POINTS = 24
+
+
+def _tracked_crossings(
+    sets: Sequence[ModeSet], paths: list[list[int]], above_rpm: float
+) -> list[float]:
+    """Speeds (rpm) where two tracked branches of opposite Krein sign at both grid ends
+    swap order in between (linear interpolation of their frequency difference)."""
+    idx = np.array(paths, dtype=int)
     out: list[float] = []
     for k in range(len(sets) - 1):
         a, b = sets[k], sets[k + 1]
+        if b.speed_rpm <= above_rpm:
+            continue
         both = (idx[:, k] >= 0) & (idx[:, k + 1] >= 0)
         i0, i1 = idx[both, k], idx[both, k + 1]
         e0, e1 = a.energy[i0], b.energy[i1]
         keep = (e0 != 0) & (e0 == e1)
-        if not np.any(keep):
-            continue
         e = e0[keep]
         f0 = a.eigenvalues[i0[keep]].imag
         f1 = b.eigenvalues[i1[keep]].imag
         d0 = f0[:, None] - f0[None, :]
         d1 = f1[:, None] - f1[None, :]
-        scale = NEAR_COLLISION_FRACTION * np.maximum(np.abs(f0)[:, None], np.abs(f0)[None, :])
-        opp = e[:, None] > e[None, :]
-        x0, x1 = a.speed_rpm, b.speed_rpm
-        cross = opp & (d0 * d1 < 0)
-        for i, j in zip(*np.nonzero(cross), strict=True):
+        hit = (e[:, None] > e[None, :]) & (d0 * d1 < 0)
+        for i, j in zip(*np.nonzero(hit), strict=True):
             t = d0[i, j] / (d0[i, j] - d1[i, j])
-            out.append(x0 + t * (x1 - x0))
-        near = opp & ~cross & (np.minimum(np.abs(d0), np.abs(d1)) < scale)
-        for i, j in zip(*np.nonzero(near), strict=True):
-            out.append(x0 if abs(d0[i, j]) < abs(d1[i, j]) else x1)
-            out.append(0.5 * (x0 + x1))
+            out.append(a.speed_rpm + t * (b.speed_rpm - a.speed_rpm))
     return out
+
+
+@dataclass(frozen=True)
+class _Meeting:
+    """A predicted meeting of a positive- and a negative-energy branch in [x0, x1] (rpm):
+    their frequencies (Hz) at both ends (interpolated or extrapolated)."""
+
+    x: float
+    x0: float
+    x1: float
+    pos: tuple[float, float]
+    neg: tuple[float, float]
+
+
+def _near_collisions(
+    sets: Sequence[ModeSet], paths: list[list[int]], above_rpm: float = -math.inf
+) -> list[_Meeting]:
+    """Speeds (rpm) where two tracked branches of opposite Krein energy sign meet between
+    two grid speeds: where a zone narrower than the grid step sits.
+
+    Each branch's frequency is interpolated over the interval by a cubic through the four
+    nearest grid values of the same Krein sign (or extrapolated by a quadratic from one
+    side when the other end is already in a zone and has no sign); a pair whose
+    difference changes sign, or dips below NEAR_COLLISION_FRACTION of the frequency, is
+    reported at its closest point. Only above ``above_rpm`` (the first critical speed:
+    below it the stiffness is positive and nothing can flutter).
+    """
+    idx = np.array(paths, dtype=int)  # [branch, k]
+    K = len(sets)
+    grid = np.array([ms.speed_rpm for ms in sets])
+    freq = np.full(idx.shape, np.nan)
+    energy = np.zeros(idx.shape, dtype=int)
+    for k, ms in enumerate(sets):
+        ok = idx[:, k] >= 0
+        freq[ok, k] = ms.eigenvalues[idx[ok, k]].imag
+        energy[ok, k] = ms.energy[idx[ok, k]]
+    t = np.linspace(0.0, 1.0, SCREEN_POINTS)
+    out: list[_Meeting] = []
+    for k in range(K - 1):
+        if grid[k + 1] <= above_rpm:
+            continue
+        x0, x1 = grid[k], grid[k + 1]
+        h = x1 - x0
+        sub = np.full((idx.shape[0], t.size), np.nan)
+        sign = np.zeros(idx.shape[0], dtype=int)
+        stencils = (
+            (range(k - 1, k + 3), k),
+            (range(k, k + 2), k),
+            (range(k - 2, k + 1), k),
+            (range(k + 1, k + 4), k + 1),
+        )
+        for span, ref in stencils:
+            ks = [j for j in span if 0 <= j < K]
+            if len(ks) < 2:
+                continue
+            e = energy[:, ref]
+            valid = (sign == 0) & (e != 0)
+            for j in ks:
+                valid &= (energy[:, j] == e) & np.isfinite(freq[:, j])
+            if not np.any(valid):
+                continue
+            W = _lagrange([(grid[j] - x0) / h for j in ks], t)
+            sub[valid] = freq[np.ix_(valid, ks)] @ W.T
+            sign[valid] = e[valid]
+        live = np.flatnonzero(sign != 0)
+        if live.size < 2:
+            continue
+        pos, neg = live[sign[live] > 0], live[sign[live] < 0]
+        if pos.size == 0 or neg.size == 0:
+            continue
+        d = sub[pos][:, None, :] - sub[neg][None, :, :]  # [pos, neg, t]
+        scale = NEAR_COLLISION_FRACTION * np.maximum(
+            np.abs(sub[pos]).min(axis=1)[:, None], np.abs(sub[neg]).min(axis=1)[None, :]
+        )
+        crosses = np.any(np.diff(np.sign(d), axis=2) != 0, axis=2)
+        close = np.min(np.abs(d), axis=2) < scale
+        for i, j in zip(*np.nonzero(crosses | close), strict=True):
+            dd = d[i, j]
+            m = int(np.argmin(np.abs(dd)))
+            x = x0 + t[m] * h
+            ch = np.flatnonzero(np.diff(np.sign(dd)) != 0)
+            if ch.size:
+                c = int(ch[np.argmin(np.abs(ch - m))])
+                x = x0 + h * (t[c] + (t[c + 1] - t[c]) * dd[c] / (dd[c] - dd[c + 1]))
+            sp, sn = sub[pos[i]] / (2 * np.pi), sub[neg[j]] / (2 * np.pi)
+            out.append(_Meeting(float(x), x0, x1, (sp[0], sp[-1]), (sn[0], sn[-1])))
+    return out
+
+
+def _energy_signs(system: DiskSystem, omega: float, lam: ComplexArray) -> npt.NDArray[np.int64]:
+    """Krein energy signs of eigenvalues ``lam`` (oscillating) at speed ``omega`` (rad/s):
+    the eigenvector from one inverse-iteration step on the quadratic pencil, then
+    omega^2 |q|^2 + q^H K q (M = I)."""
+    K = system.stiffness(omega)
+    D = system.gyroscopic(omega) + system.damping()
+    Kc = system.conservative_stiffness(omega)
+    rhs = np.ones(system.size, dtype=complex)
+    out = np.zeros(lam.size, dtype=np.int64)
+    for i, mu in enumerate(lam):
+        mu = complex(mu) * (1 + 1e-10)
+        try:
+            v = np.linalg.solve(mu * mu * np.eye(system.size) + mu * D + K, rhs)
+        except np.linalg.LinAlgError:
+            continue
+        v = v / np.linalg.norm(v)
+        e = (mu.imag**2) * 1.0 + float(np.real(np.vdot(v, Kc @ v)))
+        out[i] = 1 if e > 0 else -1
+    return out
+
+
+def _chase(probe: _Probe, meet: _Meeting, steps: int = CHASE_STEPS) -> None:
+    """Follow a predicted meeting of opposite-sign branches by regula falsi on their
+    frequency difference, telling the two apart by their Krein sign at each sample, until
+    an unstable eigenvalue turns up near them (the search takes it from there) or the
+    bracket is under CHASE_WIDTH_RPM. A narrow zone sits where they meet, wherever the
+    grid interpolation put it."""
+    a, b = meet.x0, meet.x1
+    fa, fb = (meet.pos[0], meet.neg[0]), (meet.pos[1], meet.neg[1])
+    x = meet.x
+    for _ in range(steps):
+        if not a < x < b:
+            x = 0.5 * (a + b)
+        w = (x - a) / (b - a)
+        fp = fa[0] + w * (fb[0] - fa[0])
+        fn = fa[1] + w * (fb[1] - fa[1])
+        lam = probe.all(x)
+        f = lam.imag / (2 * np.pi)
+        half = LINK_HZ + abs(fp - fn) + LINK_CURVATURE * probe.n_max * (b - a) / 60.0
+        near = (lam.imag > probe.tol0) & (np.abs(f - 0.5 * (fp + fn)) <= half)
+        idx = np.flatnonzero(near)
+        sign = np.zeros(0, dtype=np.int64)
+        if idx.size >= 2 and not np.any(lam.real[idx] > probe.opts.growth_tolerance_1_s):
+            sign = _energy_signs(probe.system, rad_s_from_rpm(x), lam[idx])
+        if not (np.any(sign > 0) and np.any(sign < 0)):
+            # In a zone here, or the pair is not there as two stable branches of opposite
+            # sign (it ran into a zone): their meeting is not later; look before x.
+            b, fb = x, (fp, fn)
+            x = 0.5 * (a + b)
+            if b - a < CHASE_WIDTH_RPM:
+                return
+            continue
+        p_, n_ = idx[sign > 0], idx[sign < 0]
+        gp = float(f[p_[np.argmin(np.abs(f[p_] - fp))]])
+        gn = float(f[n_[np.argmin(np.abs(f[n_] - fn))]])
+        d_a = fa[0] - fa[1]
+        if (gp - gn) * d_a > 0:
+            a, fa = x, (gp, gn)
+        else:
+            b, fb = x, (gp, gn)
+        if b - a < CHASE_WIDTH_RPM:
+            return
+        da, db = fa[0] - fa[1], fb[0] - fb[1]
+        x = a + (b - a) * da / (da - db) if da != db else 0.5 * (a + b)
+        x = float(np.clip(x, a + 0.1 * (b - a), b - 0.1 * (b - a)))
 
 
 class _Search:
@@ -427,7 +655,7 @@ class _Search:
 
             def fd(x: float) -> float:
                 g = p.divergence_growth(x) - self.gtol
-                return g if math.isfinite(g) else -1.0
+                return g if math.isfinite(g) else math.nan
 
             return self._locate(fd, x0, x1, g0 > self.gtol)
         if g0 > self.gtol:
@@ -443,7 +671,7 @@ class _Search:
 
                 def ff(x: float, f_hz: float = f_hz, win: float = win) -> float:
                     g = p.flutter_growth_near(x, f_hz, win) - self.gtol
-                    return g if math.isfinite(g) else -1.0
+                    return g if math.isfinite(g) else math.nan
 
                 return self._locate(ff, x0, x1, side == 0)
         a, b = p.flutter(x0), p.flutter(x1)
@@ -496,9 +724,9 @@ class _Search:
         self, f: Callable[[float], float], x0: float, x1: float, unstable_at_x0: bool
     ) -> tuple[float, float]:
         f0, f1 = f(x0), f(x1)
-        if unstable_at_x0 and f0 >= 0 > f1:
+        if unstable_at_x0 and f0 >= 0 and not f1 >= 0:
             a, b = _bracket(f, x1, x0, f1, f0, self.tol)
-        elif not unstable_at_x0 and f1 >= 0 > f0:
+        elif not unstable_at_x0 and f1 >= 0 and not f0 >= 0:
             a, b = _bracket(f, x0, x1, f0, f1, self.tol)
         else:
             m = 0.5 * (x0 + x1)
@@ -533,10 +761,11 @@ def _runs(
         pairs, _, new = _link(probe, speeds[k - 1], x)
         nxt: dict[int, list[tuple[int, complex]]] = {}
         for i, j in pairs:
-            ch = open_.get(i)
-            if ch is None:
-                ch = []
-                chains.append(ch)
+            found = open_.get(i)
+            if found is None:
+                found = []
+                chains.append(found)
+            ch = found
             ch.append((k, complex(lam[j])))
             nxt[j] = ch
         for j in new:
@@ -544,7 +773,35 @@ def _runs(
             chains.append(ch)
             nxt[j] = ch
         open_ = nxt
-    return div, chains
+    return div, _join(probe, speeds, chains)
+
+
+def _join(
+    probe: _Probe, speeds: list[float], chains: list[list[tuple[int, complex]]]
+) -> list[list[tuple[int, complex]]]:
+    """Join a chain that ends at sample k to one that starts at sample k + 1: no stable
+    sample lies between them (two unstable eigenvalues swapped in frequency within the
+    edge tolerance, as in a strongly unstable, buckled disk, or the solve budget ran out
+    before the interval was resolved: then instability is assumed across it)."""
+    by_start: dict[int, list[list[tuple[int, complex]]]] = {}
+    for ch in chains:
+        by_start.setdefault(ch[0][0], []).append(ch)
+    absorbed: set[int] = set()
+    for ch in sorted(chains, key=lambda c: c[0][0]):
+        if id(ch) in absorbed:
+            continue
+        while True:
+            k = ch[-1][0]
+            if k + 1 >= len(speeds):
+                break
+            cands = [c for c in by_start.get(k + 1, []) if id(c) not in absorbed and c is not ch]
+            if not cands:
+                break
+            f = ch[-1][1].imag
+            nxt = min(cands, key=lambda c: abs(c[0][1].imag - f))
+            absorbed.add(id(nxt))
+            ch.extend(nxt)
+    return [ch for ch in chains if id(ch) not in absorbed]
 
 
 def find_zones(
@@ -576,15 +833,29 @@ def find_zones(
         for x in (r - half, r + half):
             if lo <= x <= hi:
                 probe.all(float(x))
-    for x in _near_collisions(sets, paths):
-        offs = np.linspace(-0.5, 0.5, opts.subgrid) * step / 4 if opts.subgrid > 1 else [0.0]
-        for o in (0.0, *offs):
-            probe.all(float(np.clip(x + o, lo, hi)))
+    first = min(critical_rpm, default=lo)
+    seen: list[float] = []
+    for meet in sorted(_near_collisions(sets, paths, first), key=lambda m: m.x):
+        if any(abs(meet.x - x) < SEED_MERGE_RPM for x in seen):
+            continue
+        seen.append(meet.x)
+        _chase(probe, meet)
+        offs: list[float] = []
+        if opts.subgrid > 1:
+            offs = (np.linspace(-1.0, 1.0, opts.subgrid) * SEED_OFFSET_RPM).tolist()
+        for o in offs:
+            probe.all(float(np.clip(meet.x + o, lo, hi)))
+    for x in _tracked_crossings(sets, paths, first):
+        if not any(abs(x - y) < SEED_MERGE_RPM for y in seen):
+            seen.append(x)
+            probe.all(float(x))
     budget = SOLVE_BUDGET_FLOOR + opts.solve_budget_per_grid_point * len(grid)
     unresolved = _Search(probe, lo, hi).run(budget)
     speeds = [x for x in probe.speeds if lo <= x <= hi]
     div, chains = _runs(probe, speeds)
-    zones = [_divergence_zone(probe, speeds, run, roots, critical_rpm, critical_modes) for run in div]
+    zones = [
+        _divergence_zone(probe, speeds, run, roots, critical_rpm, critical_modes) for run in div
+    ]
     zones += [_flutter_zone(probe, speeds, ch, sets) for ch in chains]
     zones.sort(key=lambda z: (z.start_rpm, z.end_rpm))
     return ZoneSearch(zones, probe.evaluations, unresolved, tuple(roots))
@@ -613,9 +884,11 @@ def _divergence_zone(
         at = end if open_start else start
         j = int(np.argmin([abs(c - at) for c in critical_rpm]))
         n, s = critical_modes[j]
-        modes = (mode_label(Wave.BW, n, s), mode_label(Wave.RW, n, s)) if n > 0 else (
-            mode_label(Wave.ST, n, s),
-        ) * 2
+        modes = (
+            (mode_label(Wave.BW, n, s), mode_label(Wave.RW, n, s))
+            if n > 0
+            else (mode_label(Wave.ST, n, s),) * 2
+        )
     return Zone(
         kind=DIVERGENCE,
         start_rpm=float(start),
@@ -650,7 +923,9 @@ def _flutter_zone(
     peak_rpm, peak = max(cand, key=lambda c: c[1].real)
     f0 = ch[0][1].imag / (2 * np.pi)
     f1 = ch[-1][1].imag / (2 * np.pi)
-    modes = _meeting_modes(probe.system, sets, end if open_start else start, f1 if open_start else f0, open_start)
+    modes = _meeting_modes(
+        probe.system, sets, end if open_start else start, f1 if open_start else f0, open_start
+    )
     return Zone(
         kind=FLUTTER,
         start_rpm=float(start),

@@ -1,0 +1,231 @@
+"""Exhaustive zone finding (issue 11), checked against an independent reference.
+
+The reference (tests/reference_plates.ReferenceSpinningDisk) is a separate Galerkin model
+of the spinning guided disk (Chebyshev Ritz radial modes, its own assembly, Lame stresses
+with dead edge tractions); its unstable intervals come from a plain dense scan with every
+change bisected. The project's map must report the same intervals, zone kind by zone
+kind: each edge within max(3 rpm, 0.2 %) (the issue's tolerance).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from disk_flutter_ros.solver.analysis import compute_map
+from disk_flutter_ros.solver.eigen import rad_s_from_rpm, zero_mode_tolerance
+from disk_flutter_ros.solver.model import (
+    Damping,
+    Discretisation,
+    DiskModel,
+    EdgeLoads,
+    Geometry,
+    Guide,
+    Material,
+    SpeedRange,
+)
+from disk_flutter_ros.solver.system import assemble
+
+from reference_plates import ReferenceSpinningDisk, reference_unstable_intervals
+
+
+def disk(a, b, h, guides, N, S, rpm, E=2.0e11, rho=7850.0, zeta=0.0, inner=0.0, outer=0.0):
+    return DiskModel(
+        geometry=Geometry(a, b, h),
+        material=Material(E, 0.3, rho),
+        speed=SpeedRange(rpm),
+        guides=tuple(guides),
+        edge_loads=EdgeLoads(inner, outer),
+        damping=Damping(zeta),
+        discretisation=Discretisation(N, S, 18),
+    )
+
+
+def reference(model: DiskModel) -> ReferenceSpinningDisk:
+    g, m, d = model.geometry, model.material, model.discretisation
+    return ReferenceSpinningDisk(
+        g.inner_radius_m,
+        g.outer_radius_m,
+        g.thickness_m,
+        m.youngs_modulus_pa,
+        m.poisson_ratio,
+        m.density_kg_m3,
+        [(q.radius_m, q.angle_deg, q.stiffness_n_m, q.damping_n_s_m) for q in model.guides],
+        d.nodal_diameters,
+        d.nodal_circles,
+        model.damping.modal_damping_ratio,
+        model.edge_loads.inner_traction_pa,
+        model.edge_loads.outer_traction_pa,
+    )
+
+
+def union(zones, kind, lo, hi, gap=0.1):
+    """Merged [start, end] intervals of the map's zones of ``kind`` clipped to [lo, hi].
+
+    Zones less than ``gap`` (the edge tolerance) apart are merged: the reference's 1 rpm
+    scan cannot see a stable gap that narrow (the near-spline disk has one of 0.06 rpm at
+    2732.75 rpm, where one mode pair hands over to another).
+    """
+    ivs = sorted((max(z.start_rpm, lo), min(z.end_rpm, hi)) for z in zones if z.kind == kind)
+    out: list[list[float]] = []
+    for s, e in ivs:
+        if e < lo or s > hi:
+            continue
+        if out and s <= out[-1][1] + gap:
+            out[-1][1] = max(out[-1][1], e)
+        else:
+            out.append([s, e])
+    return [tuple(x) for x in out]
+
+
+def tolerance(x):
+    return max(3.0, 0.002 * x)
+
+
+def assert_same_intervals(fmap, ref, lo, hi):
+    for kind in ("flutter", "divergence"):
+        got = union(fmap.zones, kind, lo, hi)
+        want = ref[kind]
+        assert len(got) == len(want), (kind, got, want)
+        for (s0, e0), (s1, e1) in zip(got, want, strict=True):
+            assert abs(s0 - s1) <= tolerance(s1), (kind, got, want)
+            assert abs(e0 - e1) <= tolerance(e1), (kind, got, want)
+
+
+# The issue's large thin saw (two guides 8 deg apart at the rim, undamped), on a basis
+# small enough for a unit test: divergence next to flutter with stable gaps between.
+LARGE_THIN = disk(
+    0.08, 0.4, 0.0015, [Guide(0.385, -4.0, 8e5), Guide(0.385, 4.0, 8e5)], 5, 1, 1100.0,
+    E=2.1e11, rho=7800.0,
+)  # fmt: skip
+# A guide 6 mm from the spline and two at the rim: narrow zones (3 rpm) among wide ones.
+NEAR_SPLINE = disk(
+    0.075, 0.28, 0.0017,
+    [Guide(0.081, 0.0, 5e5), Guide(0.265, -10.0, 5e5), Guide(0.265, 10.0, 5e5)],
+    6, 1, 3000.0,
+)  # fmt: skip
+# The small thick disk: zones at 9000-16000 rpm, edges far from any grid point.
+SMALL_THICK = disk(
+    0.03, 0.15, 0.003, [Guide(0.14, -10.0, 1e6), Guide(0.14, 10.0, 1e6), Guide(0.10, 0.0, 1e6)],
+    4, 1, 14500.0,
+)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("model", "lo", "step"),
+    [(LARGE_THIN, 0.0, 1.0), (NEAR_SPLINE, 1500.0, 0.5), (SMALL_THICK, 12000.0, 1.0)],
+    ids=["large-thin-saw", "guide-near-spline", "small-thick-disk"],
+)
+def test_zones_match_the_independent_reference(model, lo, step):
+    hi = model.speed.max_speed_rpm
+    ref = reference_unstable_intervals(reference(model), lo, hi, step_rpm=step)
+    fmap = compute_map(model)
+    assert_same_intervals(fmap, ref, lo, hi)
+    # Flutter is the meeting of two waves of opposite Krein sign: one of the pair is a
+    # reflected (negative-energy) wave, unless it is a guided n = 0 motion (ST: no
+    # travelling direction to name); never two reflected or two positive waves.
+    for z in fmap.flutter_zones:
+        rw = sum(m.startswith("RW") for m in z.modes)
+        st_ = sum(m.startswith("ST") for m in z.modes)
+        assert len(z.modes) == 2 and (rw == 1 or (rw == 0 and st_ >= 1)), z
+    for z in fmap.divergence_zones:
+        assert z.frequency_hz == 0.0
+
+
+def test_large_thin_saw_splits_flutter_from_divergence_at_the_stable_gaps():
+    fmap = compute_map(LARGE_THIN)
+    kinds = [
+        (z.kind, round(z.start_rpm), round(z.end_rpm)) for z in fmap.zones if z.start_rpm < 1050
+    ]
+    # Independent reference (dense scan of the Chebyshev model): divergence 608.5-703.9,
+    # flutter 750.2-823.0, divergence 828.5-929.6, flutter 909.1-939.1 and 942.5-1023.9,
+    # divergence from 1024.25 (the kinds alternate, with stable gaps 823-828.5 and
+    # 939.1-942.5 between).
+    assert [k[0] for k in kinds] == [
+        "divergence", "flutter", "divergence", "flutter", "flutter", "divergence"
+    ]  # fmt: skip
+    d = fmap.to_dict()
+    assert all(z["kind"] == "flutter" for z in d["flutter_zones"])
+    assert all(z["kind"] == "divergence" for z in d["divergence_zones"])
+    for speed in (825.0, 940.5):
+        assert fmap.zone_at(speed) is None, speed
+
+
+def test_rim_compression_beyond_buckling_is_covered_with_the_right_kinds():
+    """-20 MPa at the rim buckles the default-size disk at rest: real unstable eigenvalues
+    from 0 rpm, complex ones turning up as soon as it spins. Every speed the reference
+    finds unstable must lie in a map zone of the same kind (a budget-limited search may
+    only be conservative, and then says so)."""
+    guides = [Guide(r, ang, 5e5, 20.0) for ang in (-10.0, 10.0) for r in (0.265, 0.2)]
+    model = disk(0.075, 0.28, 0.0017, guides, 4, 1, 7000.0, zeta=0.01, outer=-20e6)
+    ref_disk = reference(model)
+    fmap = compute_map(model)
+    for x in np.arange(0.0, 7000.0, 25.0):
+        flutter, divergence = ref_disk.unstable(float(x))
+        kinds = {z.kind for z in fmap.zones if z.contains(float(x))}
+        assert not flutter or "flutter" in kinds, x
+        assert not divergence or "divergence" in kinds, x
+    # The reference's divergence ends at 6422.76 rpm (a real pair turns complex there).
+    div = union(fmap.zones, "divergence", 0.0, 7000.0)
+    assert div[0][0] == 0.0 and abs(div[-1][1] - 6422.76) <= tolerance(6422.76)
+    if any(abs(s - e) > 0 for s, e in div[1:]):
+        pytest.fail(f"a stable gap inside the buckled range: {div}")
+    assert any("solve budget" in w for w in fmap.warnings) or len(div) == 1
+
+
+# -- property test: the solver's own eigenvalues, dense, vs the map --------------------
+
+
+def unstable_kinds(system, rpm, tol=1e-6):
+    zero = zero_mode_tolerance(system)
+    lam = scipy.linalg.eigvals(system.state_matrix(rad_s_from_rpm(rpm)), check_finite=False)
+    lam = lam[(lam.imag >= -zero) & (np.abs(lam) > zero) & (lam.real > tol)]
+    cplx = lam.imag > zero
+    return bool(np.any(cplx)), bool(np.any(~cplx))
+
+
+guide_st = st.tuples(
+    st.floats(0.09, 0.275),
+    st.floats(-60.0, 60.0),
+    st.floats(5e4, 1e6),
+    st.sampled_from([0.0, 20.0]),
+)
+
+
+@settings(
+    max_examples=4,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(
+    guides=st.lists(guide_st, min_size=2, max_size=4),
+    zeta=st.sampled_from([0.0, 0.01]),
+)
+def test_every_unstable_point_of_a_dense_scan_is_in_a_reported_zone(guides, zeta):
+    model = disk(0.075, 0.28, 0.0017, [Guide(*g) for g in guides], 3, 1, 3000.0, zeta=zeta)
+    fmap = compute_map(model)
+    system = assemble(model)
+    slack = 0.1  # edges are bracketed to 0.1 rpm
+    for x in np.arange(0.0, 3000.0 + 1e-9, 2.0):
+        flutter, divergence = unstable_kinds(system, float(x))
+        for kind, bad in (("flutter", flutter), ("divergence", divergence)):
+            inside = [z for z in fmap.zones if z.kind == kind and z.contains(float(x))]
+            near = [
+                z
+                for z in fmap.zones
+                if z.kind == kind and z.start_rpm - slack <= x <= z.end_rpm + slack
+            ]
+            if bad:
+                assert near, (kind, x, fmap.zones)
+            elif inside:
+                # Inside a zone but stable here: only within the bracket of an edge.
+                assert any(
+                    min(abs(x - z.start_rpm), abs(x - z.end_rpm)) <= slack for z in inside
+                ), (kind, x, inside)
+    for z in fmap.zones:
+        flutter, divergence = unstable_kinds(system, z.peak_rpm)
+        assert flutter if z.kind == "flutter" else divergence, z
