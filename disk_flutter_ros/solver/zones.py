@@ -65,14 +65,14 @@ LINK_UNKNOWN_RPM = 5.0
 #: Two samples with the same unstable eigenvalue are trusted to bound one zone only when
 #: at most this far apart (rpm); wider, the middle is sampled (zones of two mode pairs at
 #: nearby frequencies, or a stable gap, hide otherwise).
-LINK_MAX_RPM = 15.0
+LINK_MAX_RPM = 30.0
 #: Opposite-sign branches closer than this fraction of their frequency at a grid speed
 #: count as a near-collision (extra samples are placed around it).
 NEAR_COLLISION_FRACTION = 0.02
 #: Regula-falsi steps (eigenvalue solves) spent following each predicted meeting of
 #: opposite-sign branches, and the bracket width (rpm) at which it stops.
-CHASE_STEPS = 8
-CHASE_WIDTH_RPM = 1.0
+CHASE_STEPS = 6
+CHASE_WIDTH_RPM = 2.0
 #: Predicted meetings closer than this (rpm) are followed once.
 SEED_MERGE_RPM = 1.0
 #: Half-width (rpm) of the extra samples around a near-collision (ZoneOptions.subgrid).
