@@ -229,3 +229,76 @@ def test_every_unstable_point_of_a_dense_scan_is_in_a_reported_zone(guides, zeta
     for z in fmap.zones:
         flutter, divergence = unstable_kinds(system, z.peak_rpm)
         assert flutter if z.kind == "flutter" else divergence, z
+
+
+# -- loaded rigid-body modes -------------------------------------------------------------
+
+
+def tilt_omega2(model):
+    """Independent: the rigid tilt w = r cos(theta) under dead edge tractions,
+    omega^2 = 4 A / (rho (a^2 + b^2)), A = (sigma_b b^2 - sigma_a a^2) / (b^2 - a^2)."""
+    g, e = model.geometry, model.edge_loads
+    a, b = g.inner_radius_m, g.outer_radius_m
+    A = (e.outer_traction_pa * b * b - e.inner_traction_pa * a * a) / (b * b - a * a)
+    return 4.0 * A / (model.material.density_kg_m3 * (a * a + b * b))
+
+
+@pytest.mark.parametrize(("inner", "outer"), [(0.0, -2e6), (2e6, 2e6), (1e6, 0.0)])
+def test_edge_loads_give_the_tilt_its_exact_stiffness_and_it_is_not_free(inner, outer):
+    from disk_flutter_ros.solver.critical import free_rigid_motions, loaded_rigid_motions
+
+    model = disk(0.075, 0.28, 0.0017, [], 4, 2, 3000.0, inner=inner, outer=outer)
+    system = assemble(model)
+    loaded = dict(loaded_rigid_motions(system))
+    assert loaded["tilt (cos)"] == pytest.approx(tilt_omega2(model), rel=1e-7)
+    assert loaded["tilt (sin)"] == pytest.approx(tilt_omega2(model), rel=1e-7)
+    # Only the translation (no gradient: edge loads do no work on it) stays free.
+    free = free_rigid_motions(system)
+    assert free.shape[1] == 1
+    d = system.dofs
+    assert np.allclose(np.abs(free[(d.n == 0) & (d.s == 0), 0]), 1.0)
+    fmap = compute_map(model)
+    assert any("edge loads" in w and "tilt" in w for w in fmap.warnings)
+
+
+def test_loaded_tilt_critical_speeds_are_where_the_full_stiffness_changes_index():
+    """Independent reference: the inertia (count of negative eigenvalues) of the full
+    space-fixed stiffness K_eff(Omega) on a fine scan; it changes exactly at the critical
+    speeds. Two guides leave the tilt free of guide stiffness, -2 MPa at the rim softens
+    it: the old treatment (tilt excluded as 'rigid, zero stiffness') put a spurious
+    critical speed at 982 rpm and missed three (688, 702, 998 rpm)."""
+    from disk_flutter_ros.solver.critical import critical_speeds
+
+    model = disk(
+        0.08, 0.4, 0.0015, [Guide(0.385, -4.0, 8e5), Guide(0.385, 4.0, 8e5)], 8, 2, 1100.0,
+        E=2.1e11, rho=7800.0, outer=-2e6,
+    )  # fmt: skip
+    system = assemble(model)
+    crit = [c.rpm for c in critical_speeds(system, rad_s_from_rpm(1100.0))]
+    xs = np.arange(0.0, 1100.0, 0.25)
+    neg = [
+        int(np.sum(np.linalg.eigvalsh(system.conservative_stiffness(rad_s_from_rpm(x))) < 0))
+        for x in xs
+    ]
+    changes = [float(xs[i + 1]) for i in range(xs.size - 1) if neg[i] != neg[i + 1]]
+    assert len(crit) == len(changes), (crit, changes)
+    for c, x in zip(crit, changes, strict=True):
+        assert x - 0.25 <= c <= x, (crit, changes)
+
+
+def test_tension_at_both_edges_keeps_the_interlacing_bound_with_the_30_critical_speed():
+    """+2 MPa at both edges stiffens the tilt (never critical): the unguided sequence
+    counts only the free translation as critical-at-every-speed, so with four guides
+    (m = 4) the bound is the 4th flexible unguided critical speed, the (3,0) one."""
+    from disk_flutter_ros.solver.critical import critical_speeds, interlacing_check
+
+    guides = [Guide(r, ang, 5e5) for ang in (-10.0, 10.0) for r in (0.265, 0.2)]
+    model = disk(0.075, 0.28, 0.0017, guides, 8, 3, 3000.0, inner=2e6, outer=2e6)
+    system = assemble(model)
+    top = rad_s_from_rpm(3000.0)
+    check = interlacing_check(system, top)
+    unguided = critical_speeds(system, top, guided=False)
+    assert check.constraints == 4 and check.holds
+    assert [(c.n, c.s) for c in unguided[:4]] == [(2, 0), (2, 0), (3, 0), (3, 0)]
+    assert check.bound_rpm == pytest.approx(unguided[3].rpm, rel=1e-12)
+    assert check.first_critical_rpm <= check.bound_rpm

@@ -14,6 +14,7 @@ from .critical import (
     describe_rigid_motion,
     free_rigid_motions,
     interlacing_check,
+    loaded_rigid_motions,
 )
 from .eigen import ModeSet, mode_set, rad_s_from_rpm
 from .flutter_map import FlutterMap
@@ -59,16 +60,32 @@ def sweep(
 
 
 def rigid_body_warnings(system: DiskSystem) -> list[str]:
+    """Plain words on the rigid-body motions: those left free (zero stiffness at every
+    speed, decided from the stiffness) and those the edge loads stiffen or soften."""
+    out = []
+    loaded = loaded_rigid_motions(system)
+    if loaded:
+        parts = ", ".join(
+            f"{name} omega^2 = {w2:.6g} rad^2/s^2"
+            + (" (statically unstable without guides)" if w2 < 0 else "")
+            for name, w2 in loaded
+        )
+        out.append(
+            f"the edge loads (dead tractions) give rigid-body motions a stiffness: {parts}. "
+            "They are not free: they are included in the critical speeds, the zones and the "
+            "interlacing bound like any mode."
+        )
     Z = free_rigid_motions(system)
     if Z.shape[1] == 0:
-        return []
+        return out
     motions = ", ".join(describe_rigid_motion(system, z) for z in Z.T)
     where = "no guides" if not system.model.guides else "the guides"
-    return [
+    out.append(
         f"rigid-body motion left free by {where}: {motions}. It has zero stiffness at every "
         "speed (a zero-frequency eigenvalue, critical at all speeds); it is physics, not a "
         "numerical artefact, and is excluded from the zones."
-    ]
+    )
+    return out
 
 
 def compute_map(

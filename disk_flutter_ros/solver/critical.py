@@ -49,15 +49,49 @@ def rigid_dofs(system: DiskSystem) -> npt.NDArray[np.int64]:
     return np.flatnonzero(system.plate_omega2 == 0.0)
 
 
-def free_rigid_motions(system: DiskSystem) -> FloatArray:
-    """Columns: orthonormal rigid-body motions (modal coordinates) the guides leave free."""
+def free_rigid_motions(system: DiskSystem, guided: bool = True) -> FloatArray:
+    """Columns: orthonormal rigid-body motions (modal coordinates) with zero stiffness at
+    EVERY speed: z on the rigid-body coordinates with K_eff(0) z = 0 and
+    (n^2 I - K_cent) z = 0, so K_eff(Omega) z = 0 for all Omega.
+
+    Decided from the stiffness, not from the label: the guides restrain rigid motions,
+    and so do dead edge tractions (they load the tilt: omega^2 = 4 A / (rho (a^2 + b^2)),
+    A = (sigma_b b^2 - sigma_a a^2) / (b^2 - a^2), positive or negative), whereas
+    rotation alone leaves the tilt free in the space-fixed frame (K_cent = n^2 on it).
+    ``guided=False`` ignores the guides.
+    """
     idx = rigid_dofs(system)
-    kg = system.k_guides[np.ix_(idx, idx)]
-    vals, vecs = np.linalg.eigh(kg)
-    scale = max(float(np.max(np.abs(np.diag(system.k_guides)), initial=0.0)), 1e-300)
-    free = vecs[:, vals <= RANK_TOLERANCE * scale]
-    out = np.zeros((system.size, free.shape[1]))
-    out[idx, :] = free
+    out = np.zeros((system.size, 0))
+    if idx.size == 0:
+        return out
+    K0 = system.conservative_stiffness(0.0, guided=guided)
+    B = system.n_squared - system.k_centrifugal
+    stack = np.vstack([K0[:, idx], B[:, idx]])
+    scale = max(float(np.max(np.abs(system.k_guides), initial=0.0)), 1.0)
+    scale = max(scale, float(np.max(np.abs(B[:, idx]), initial=0.0)))
+    # Rigid coordinates' own stiffness is what decides; compare with the plate's scale.
+    u, sv, vt = np.linalg.svd(stack, full_matrices=True)
+    ref = max(scale, float(np.max(system.plate_omega2, initial=1.0)) * 1e-6)
+    null = vt[np.concatenate([sv, np.zeros(idx.size - sv.size)]) <= RANK_TOLERANCE * ref].T
+    out = np.zeros((system.size, null.shape[1]))
+    out[idx, :] = null
+    return out
+
+
+def loaded_rigid_motions(system: DiskSystem) -> list[tuple[str, float]]:
+    """Rigid-body motions that the edge loads (dead tractions) give a stiffness: each with
+    its omega^2 (rad^2/s^2; negative = statically unstable without guides) as the
+    Rayleigh quotient z^T K_edge z of the free-plate rigid mode."""
+    out = []
+    d = system.dofs
+    for j in rigid_dofs(system):
+        k = float(system.k_edge[j, j])
+        if abs(k) > RANK_TOLERANCE * max(float(np.max(system.plate_omega2)), 1.0):
+            if d.n[j] == 0:
+                name = "axial translation"
+            else:
+                name = f"tilt ({'cos' if d.kind[j] == 0 else 'sin'})"
+            out.append((name, k))
     return out
 
 
@@ -96,14 +130,12 @@ def critical_speeds(
 ) -> list[CriticalSpeed]:
     """Critical speeds up to ``max_speed_rad_s`` (every root, cos/sin pairs both listed).
 
-    With ``guided=False`` the guides are ignored and rigid-body modes (critical at every
-    speed) are not listed: see :func:`unguided_critical_sequence` for the counting.
+    With ``guided=False`` the guides are ignored. Rigid-body motions of zero stiffness at
+    every speed (critical at every speed) are not listed; rigid motions the edge loads
+    stiffen are part of the pencil like any mode: see :func:`unguided_critical_sequence`.
     """
     d = system.dofs
-    if guided:
-        Z = free_rigid_motions(system)
-    else:
-        Z = np.eye(system.size)[:, rigid_dofs(system)]
+    Z = free_rigid_motions(system, guided=guided)
     P = _complement(system, Z)
     K0 = P.T @ system.conservative_stiffness(0.0, guided=guided) @ P
     B = P.T @ (system.n_squared - system.k_centrifugal) @ P
@@ -159,10 +191,11 @@ class InterlacingCheck:
 def unguided_critical_sequence(system: DiskSystem, max_speed_rad_s: float) -> FloatArray:
     """Unguided critical speeds (rad/s) in the order used for the bound.
 
-    Rigid-body modes are critical at every speed and count first (as 0); cos/sin pairs
-    count twice.
+    Rigid-body motions free at every speed (zero stiffness whatever the speed: decided
+    from the stiffness, so a tilt loaded by edge tractions is not one) are critical at
+    every speed and count first (as 0); cos/sin pairs count twice.
     """
-    rigid = np.zeros(rigid_dofs(system).size)
+    rigid = np.zeros(free_rigid_motions(system, guided=False).shape[1])
     flexible = [c.speed_rad_s for c in critical_speeds(system, max_speed_rad_s, guided=False)]
     return np.concatenate([rigid, np.sort(np.array(flexible, dtype=float))])
 
