@@ -302,3 +302,45 @@ def test_tension_at_both_edges_keeps_the_interlacing_bound_with_the_30_critical_
     assert [(c.n, c.s) for c in unguided[:4]] == [(2, 0), (2, 0), (3, 0), (3, 0)]
     assert check.bound_rpm == pytest.approx(unguided[3].rpm, rel=1e-12)
     assert check.first_critical_rpm <= check.bound_rpm
+
+
+# -- robustness of the radial basis -------------------------------------------------------
+
+
+def test_every_allowed_radial_basis_size_gives_finite_accurate_modes_or_a_clear_refusal():
+    """radial_basis_size up to its allowed maximum (60) on the small thick disk: either the
+    free-plate modes match the exact Bessel solution (tests/reference_plates) and every
+    matrix is finite, or the basis is refused naming the setting (never NaN)."""
+    from disk_flutter_ros.errors import ConfigError
+
+    from reference_plates import annular_free_free_lambda2
+
+    refused = []
+    for size in range(7, 61, 3):
+        model = DiskModel(
+            geometry=Geometry(0.03, 0.15, 0.003),
+            material=Material(2.0e11, 0.3, 7850.0),
+            speed=SpeedRange(16000.0),
+            guides=(Guide(0.14, -10.0, 1e6), Guide(0.14, 10.0, 1e6), Guide(0.10, 0.0, 1e6)),
+            damping=Damping(0.01),
+            discretisation=Discretisation(3, 3, size),
+        )
+        try:
+            system = assemble(model)
+        except ConfigError as exc:
+            assert exc.field == "discretisation.radial_basis_size" and exc.value == size
+            assert "ill-conditioned" in str(exc) or "smaller" in str(exc)
+            refused.append(size)
+            continue
+        for mat in (system.state_matrix(1000.0), system.damping(), system.k_guides):
+            assert np.all(np.isfinite(mat)), size
+        if size >= 16:
+            scale = model.geometry.outer_radius_m**2 * np.sqrt(
+                model.mass_per_area / model.flexural_rigidity
+            )
+            for n in (0, 2, 3):
+                exact = annular_free_free_lambda2(n, 0.2, 0.3, 2)
+                got = np.sqrt(system.basis.modes[n].omega2) * scale
+                got = got[got > 0][:2]
+                np.testing.assert_allclose(got, exact, rtol=1e-6, err_msg=f"size {size}")
+    assert refused and min(refused) > 30, refused  # the default (18) and its neighbours work

@@ -19,6 +19,7 @@ import numpy.typing as npt
 import scipy.linalg
 from numpy.polynomial import legendre
 
+from ..errors import ConfigError
 from .model import DiskModel
 
 FloatArray = npt.NDArray[np.float64]
@@ -27,6 +28,10 @@ FloatArray = npt.NDArray[np.float64]
 QUADRATURE_POINTS = 64
 #: Nondimensional frequency lambda^2 below which a computed mode is a rigid-body mode.
 RIGID_LAMBDA2 = 1e-2
+#: Round-off allowed in the Ritz problem: the computed rigid-body omega^2 (exactly 0 in the
+#: continuum and in the polynomial space) may reach this fraction of the lowest flexible
+#: omega^2 of its n; beyond, the Legendre basis is too ill-conditioned and is refused.
+RIGID_ROUNDOFF = 1e-7
 
 
 @dataclass(frozen=True)
@@ -153,12 +158,45 @@ def build_basis(model: DiskModel) -> PlateBasis:
         K = D * cn * _bending_stiffness(P, P1, P2, q.r, q.w, n, nu)
         M = rho_h * cn * (P * q.w[:, None]).T @ P
         M = 0.5 * (M + M.T)
-        omega2, vecs = scipy.linalg.eigh(K, M, subset_by_index=(0, disc.nodal_circles))
-        # Rigid-body modes (n = 0, 1; s = 0) come out at round-off level: they are exactly
-        # zero-frequency in the continuum, so clip the round-off. Every flexible free-free
-        # mode has lambda^2 = omega b^2 sqrt(rho h / D) > 2.6 (the thin-ring n = 2 limit).
+        omega2, vecs = scipy.linalg.eigh(K, M, subset_by_index=(0, disc.nodal_circles + 1))
+        if not (np.all(np.isfinite(omega2)) and np.all(np.isfinite(vecs))):
+            raise ConfigError(
+                "discretisation.radial_basis_size",
+                disc.radial_basis_size,
+                f"the free-plate Ritz problem (n = {n}) gave non-finite modes; use a smaller"
+                " radial_basis_size",
+            )
+        if n <= 1:
+            # The rigid-body mode (w = 1 or w = r) is in the polynomial space exactly: its
+            # omega^2 is 0 but for round-off, which measures the basis' conditioning.
+            drift = abs(float(omega2[0])) / float(omega2[1])
+            if drift > RIGID_ROUNDOFF:
+                raise ConfigError(
+                    "discretisation.radial_basis_size",
+                    disc.radial_basis_size,
+                    f"the Legendre Ritz basis is ill-conditioned for this disk: round-off"
+                    f" moves the rigid-body mode (n = {n}) by {drift:.1e} of the lowest"
+                    f" flexible omega^2 (limit {RIGID_ROUNDOFF:g}); use a smaller"
+                    " radial_basis_size (the default 18 converges the plate modes)",
+                )
+            omega2[0] = 0.0
+            rigid = np.zeros(disc.radial_basis_size)
+            rigid[0] = 1.0 if n == 0 else 0.5 * (g.outer_radius_m + g.inner_radius_m)
+            if n == 1:
+                rigid[1] = 0.5 * (g.outer_radius_m - g.inner_radius_m)
+            vecs[:, 0] = rigid / np.sqrt(rigid @ M @ rigid)
+        omega2, vecs = omega2[: disc.nodal_circles + 1], vecs[:, : disc.nodal_circles + 1]
+        # Every flexible free-free mode has lambda^2 = omega b^2 sqrt(rho h / D) > 2.6 (the
+        # thin-ring n = 2 limit); a smaller one is round-off of a rigid-body mode.
         lambda2 = np.sqrt(np.abs(omega2) * rho_h / D) * g.outer_radius_m**2
         omega2 = np.where(lambda2 < RIGID_LAMBDA2, 0.0, omega2)
+        if np.any(omega2 < 0):
+            raise ConfigError(
+                "discretisation.radial_basis_size",
+                disc.radial_basis_size,
+                f"the free-plate Ritz problem (n = {n}) gave a negative omega^2; use a smaller"
+                " radial_basis_size",
+            )
         # Sign convention: R_ns(b) >= 0 so that labels and plots are reproducible.
         tip = radial.values(np.array([g.outer_radius_m])) @ vecs
         vecs = vecs * np.where(tip[0] < 0, -1.0, 1.0)

@@ -70,7 +70,7 @@ def free_rigid_motions(system: DiskSystem, guided: bool = True) -> FloatArray:
     scale = max(float(np.max(np.abs(system.k_guides), initial=0.0)), 1.0)
     scale = max(scale, float(np.max(np.abs(B[:, idx]), initial=0.0)))
     # Rigid coordinates' own stiffness is what decides; compare with the plate's scale.
-    u, sv, vt = np.linalg.svd(stack, full_matrices=True)
+    _, sv, vt = np.linalg.svd(stack, full_matrices=True)
     ref = max(scale, float(np.max(system.plate_omega2, initial=1.0)) * 1e-6)
     null = vt[np.concatenate([sv, np.zeros(idx.size - sv.size)]) <= RANK_TOLERANCE * ref].T
     out = np.zeros((system.size, null.shape[1]))
