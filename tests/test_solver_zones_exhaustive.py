@@ -344,3 +344,32 @@ def test_every_allowed_radial_basis_size_gives_finite_accurate_modes_or_a_clear_
                 got = got[got > 0][:2]
                 np.testing.assert_allclose(got, exact, rtol=1e-6, err_msg=f"size {size}")
     assert refused and min(refused) > 30, refused  # the default (18) and its neighbours work
+
+
+# -- convergence you can see ----------------------------------------------------------------
+
+
+def test_the_map_reports_its_convergence_and_warns_above_a_tenth_of_a_percent(
+    default_map, default_model, tmp_path
+):
+    """The default disk's guided critical speeds against a much richer basis (N = 16,
+    S = 7: 0.27 % off at N = 8) must be flagged: the map's own estimate (one richer basis)
+    is of the same order and above the 0.1 % warning level."""
+    import dataclasses
+
+    from disk_flutter_ros.solver.critical import critical_speeds
+    from disk_flutter_ros.solver.flutter_map import FlutterMap
+
+    conv = default_map.convergence
+    assert conv is not None
+    rich = assemble(dataclasses.replace(default_model, discretisation=Discretisation(16, 7, 18)))
+    ref = np.array([c.rpm for c in critical_speeds(rich, rad_s_from_rpm(3100.0))])
+    got = np.array([c.rpm for c in default_map.critical_speeds])
+    true = float(np.max(np.abs(got - ref[: got.size]) / ref[: got.size]))
+    assert true > 1e-3
+    assert true / 3 <= conv.critical_speed_error <= true
+    assert any("not converged: the critical speeds" in w for w in default_map.warnings)
+    assert np.isfinite(conv.zone_edge_error) and conv.unchecked_edges == 0
+    path = tmp_path / "map.json"
+    default_map.save(path)
+    assert FlutterMap.load(path).convergence == conv

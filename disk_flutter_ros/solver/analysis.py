@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..vocabulary import mode_key
+from .convergence import estimate
 from .critical import (
     critical_speeds,
     describe_rigid_motion,
@@ -124,6 +125,8 @@ def compute_map(
         )
     if any(z.open_end for z in zones):
         warnings.append(f"an instability zone reaches the end of the range ({top:g} rpm)")
+    convergence = estimate(model, system, crit, zones, top)
+    warnings.extend(convergence.warnings())
     natural = {
         mode_key(n, s): float(np.sqrt(w2) / (2 * np.pi))
         for n, modes in enumerate(system.basis.modes)
@@ -140,4 +143,5 @@ def compute_map(
         interlacing=interlacing_check(system, max_rad_s),
         warnings=tuple(warnings),
         eigen_solves=len(sets) + extra,
+        convergence=convergence,
     )

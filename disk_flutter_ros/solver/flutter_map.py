@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import MapError
+from .convergence import Convergence
 from .critical import CriticalSpeed, InterlacingCheck
 from .model import DiskModel
 from .tracking import Branch
@@ -72,6 +73,9 @@ class FlutterMap:
     interlacing: InterlacingCheck
     warnings: tuple[str, ...] = ()
     eigen_solves: int = 0
+    #: Error estimate of the discretisation (a richer basis at the critical speeds and
+    #: zone edges); None for maps written before it existed.
+    convergence: Convergence | None = None
 
     # -- queries ------------------------------------------------------------------------
     @property
@@ -191,6 +195,7 @@ class FlutterMap:
             "interlacing": self.interlacing.to_dict(),
             "warnings": list(self.warnings),
             "eigen_solves": self.eigen_solves,
+            "convergence": None if self.convergence is None else self.convergence.to_dict(),
             "branches": [b.to_dict() for b in self.branches],
         }
 
@@ -240,6 +245,11 @@ class FlutterMap:
                 ),
                 warnings=tuple(str(w) for w in d["warnings"]),
                 eigen_solves=int(d.get("eigen_solves", 0)),
+                convergence=(
+                    Convergence.from_dict(d["convergence"])
+                    if d.get("convergence") is not None
+                    else None
+                ),
             )
         except MapError:
             raise

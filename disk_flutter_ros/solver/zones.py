@@ -71,7 +71,7 @@ LINK_MAX_RPM = 30.0
 NEAR_COLLISION_FRACTION = 0.02
 #: Regula-falsi steps (eigenvalue solves) spent following each predicted meeting of
 #: opposite-sign branches, and the bracket width (rpm) at which it stops.
-CHASE_STEPS = 6
+CHASE_STEPS = 5
 CHASE_WIDTH_RPM = 2.0
 #: Predicted meetings closer than this (rpm) are followed once.
 SEED_MERGE_RPM = 1.0

@@ -1,0 +1,183 @@
+"""How converged a map is: its critical speeds and zone edges checked on a richer basis.
+
+The richer discretisation has CONVERGENCE_EXTRA_DIAMETERS more nodal diameters (point
+guides converge with N: the default disk's guided critical speeds move 0.27 % from N = 8
+to N = 16) and, when edge loads are applied, CONVERGENCE_EXTRA_CIRCLES more nodal
+circles (the free-plate basis converges slowest in S under in-plane edge stress; with
+rotation stress alone S = 3 -> 5 moves the default disk's critical speeds < 0.01 %).
+Critical speeds of the richer model come from its own pencil (exact, cheap); each zone
+edge is moved by the change of the growth rate there, one eigenvalue solve of the richer
+model per edge: delta = -delta_sigma / slope, with the slope of the map's growth rate
+from the edge to the zone's peak (a secant: it over-estimates the shift where the growth
+rises like a square root, so the estimate errs on the safe side). One richer basis
+under-estimates the error against a converged one (default disk: 0.16 % estimated, 0.27 %
+against N = 16, S = 7): it says whether the map is converged, not by exactly how much.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .critical import CriticalSpeed, critical_speeds
+from .eigen import eigenvalues, rad_s_from_rpm, zero_mode_tolerance
+from .model import Discretisation, DiskModel
+from .system import DiskSystem, assemble
+from .zones import DIVERGENCE, Zone
+
+#: Extra nodal diameters / circles of the richer basis.
+CONVERGENCE_EXTRA_DIAMETERS = 2
+CONVERGENCE_EXTRA_CIRCLES = 1
+#: Relative error above which the map warns.
+CONVERGENCE_WARN = 1e-3
+#: Frequency window (Hz, and fraction) in which a zone's eigenvalue is sought.
+WINDOW_HZ = 3.0
+WINDOW_FRACTION = 0.25
+
+
+@dataclass(frozen=True)
+class Convergence:
+    """Error estimates of a map's discretisation (relative, from one richer basis).
+
+    ``critical_speed_error`` / ``zone_edge_error``: the largest relative change of a
+    critical speed / zone edge (NaN when there is none to check); ``unchecked_edges``: zone
+    edges whose eigenvalue the richer model did not show near the edge (not estimated).
+    """
+
+    nodal_diameters: int
+    nodal_circles: int
+    critical_speed_error: float
+    zone_edge_error: float
+    unchecked_edges: int = 0
+    details: tuple[dict[str, Any], ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        def num(x: float) -> float | None:
+            return None if not math.isfinite(x) else float(x)
+
+        return {
+            "reference_nodal_diameters": self.nodal_diameters,
+            "reference_nodal_circles": self.nodal_circles,
+            "critical_speed_rel_error": num(self.critical_speed_error),
+            "zone_edge_rel_error": num(self.zone_edge_error),
+            "unchecked_zone_edges": self.unchecked_edges,
+            "details": list(self.details),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Convergence:
+        def num(x: Any) -> float:
+            return float("nan") if x is None else float(x)
+
+        return cls(
+            nodal_diameters=int(d["reference_nodal_diameters"]),
+            nodal_circles=int(d["reference_nodal_circles"]),
+            critical_speed_error=num(d["critical_speed_rel_error"]),
+            zone_edge_error=num(d["zone_edge_rel_error"]),
+            unchecked_edges=int(d.get("unchecked_zone_edges", 0)),
+            details=tuple(dict(x) for x in d.get("details", [])),
+        )
+
+    def warnings(self) -> list[str]:
+        out = []
+        for what, err in (
+            ("critical speeds", self.critical_speed_error),
+            ("zone edges", self.zone_edge_error),
+        ):
+            if math.isfinite(err) and err > CONVERGENCE_WARN:
+                out.append(
+                    f"not converged: the {what} move by up to {100 * err:.2g} % on a richer "
+                    f"basis (N = {self.nodal_diameters}, S = {self.nodal_circles}); raise "
+                    "discretisation.nodal_circles / nodal_diameters"
+                )
+        if self.unchecked_edges:
+            out.append(
+                f"{self.unchecked_edges} zone edge(s) could not be checked on the richer basis "
+                "(their eigenvalue is not near the edge there): convergence unknown for them"
+            )
+        return out
+
+
+def richer_model(model: DiskModel) -> DiskModel:
+    d = model.discretisation
+    e = model.edge_loads
+    loaded = e.inner_traction_pa != 0.0 or e.outer_traction_pa != 0.0
+    n = min(d.nodal_diameters + CONVERGENCE_EXTRA_DIAMETERS, 40)
+    s = min(d.nodal_circles + (CONVERGENCE_EXTRA_CIRCLES if loaded else 0), 20)
+    size = max(d.radial_basis_size, s + 4)
+    return dataclasses.replace(model, discretisation=Discretisation(n, s, size))
+
+
+def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> float:
+    lam = eigenvalues(system, rad_s_from_rpm(rpm))
+    tol0 = zero_mode_tolerance(system)
+    lam = lam[(lam.imag >= -tol0) & (np.abs(lam) > tol0)]
+    if zone.kind == DIVERGENCE:
+        sel = np.abs(lam.imag) <= tol0
+    else:
+        win = max(WINDOW_HZ, WINDOW_FRACTION * abs(f_hz))
+        sel = (lam.imag > tol0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= win)
+    return float(np.max(lam.real[sel], initial=-np.inf))
+
+
+def estimate(
+    model: DiskModel,
+    base: DiskSystem,
+    crit: list[CriticalSpeed],
+    zones: list[Zone],
+    max_rpm: float,
+) -> Convergence:
+    """Check ``crit`` and the closed edges of ``zones`` on the richer basis."""
+    rich_model = richer_model(model)
+    rich = assemble(rich_model)
+    d = rich_model.discretisation
+    details: list[dict[str, Any]] = []
+    crit_err = float("nan")
+    if crit:
+        rc = critical_speeds(rich, rad_s_from_rpm(1.05 * max_rpm))
+        errs = []
+        for c in crit:
+            same = [r for r in rc if (r.n, r.s) == (c.n, c.s)] or rc
+            if not same:
+                continue
+            r = min(same, key=lambda r: abs(r.rpm - c.rpm))
+            errs.append(abs(r.rpm - c.rpm) / c.rpm)
+            details.append({"what": f"critical ({c.n},{c.s})", "rpm": c.rpm, "richer_rpm": r.rpm})
+        crit_err = max(errs, default=float("nan"))
+    edge_errs = []
+    unchecked = 0
+    gtol = 1e-6
+    for z in zones:
+        for edge, inside_rpm, f_hz, closed in (
+            (z.start_rpm, z.peak_rpm, z.start_frequency_hz, not z.open_start),
+            (z.end_rpm, z.peak_rpm, z.end_frequency_hz, not z.open_end),
+        ):
+            if not closed or edge <= 0:
+                continue
+            g_rich = _growth(rich, edge, z, f_hz)
+            if not math.isfinite(g_rich):
+                unchecked += 1
+                continue
+            # Slope of the map's growth rate into the zone (secant edge -> peak).
+            span = inside_rpm - edge
+            if abs(span) < 1e-9:
+                unchecked += 1
+                continue
+            slope = (z.max_growth_rate_1_s - gtol) / span
+            shift = -(g_rich - gtol) / slope
+            edge_errs.append(abs(shift) / edge)
+            details.append(
+                {"what": f"{z.kind} edge", "rpm": edge, "richer_rpm_estimate": edge + shift}
+            )
+    return Convergence(
+        nodal_diameters=d.nodal_diameters,
+        nodal_circles=d.nodal_circles,
+        critical_speed_error=crit_err,
+        zone_edge_error=max(edge_errs, default=float("nan")),
+        unchecked_edges=unchecked,
+        details=tuple(details),
+    )
