@@ -379,8 +379,9 @@ def _critical_roots(
 ) -> list[float]:
     """Speeds (rpm) where det K(Omega) changes sign: the full stiffness (with the
     circulatory part of rotating damping) is singular and a real eigenvalue is zero.
-    Scanned with log-determinants (cheap) on a fine grid plus the conservative critical
-    speeds, then bisected to 1e-4 rpm."""
+    Scanned with log-determinants (cheap) on the grid plus +-0.01 and +-0.5 rpm around
+    each conservative critical speed (the circulatory part of rotating damping only
+    shifts the roots slightly, or removes pairs of them), then bisected to 1e-4 rpm."""
 
     def sign(x: float) -> float:
         s, _ = np.linalg.slogdet(system.stiffness(rad_s_from_rpm(x)))
@@ -828,7 +829,7 @@ def find_zones(
     lo, hi = grid[0], grid[-1]
     step = (hi - lo) / max(len(grid) - 1, 1)
     half = 0.45 * opts.edge_tolerance_rpm
-    roots = _critical_roots(system, lo, hi, critical_rpm, step / 4)
+    roots = _critical_roots(system, lo, hi, critical_rpm, step)
     for r in roots:
         for x in (r - half, r + half):
             if lo <= x <= hi:
