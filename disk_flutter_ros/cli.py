@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 import time
 from collections.abc import Sequence
 from typing import Any, TextIO
 
-from .errors import DiskFlutterError
+from .errors import DiskFlutterError, MissingDependencyError
+from .threads import limit_process
 from .vocabulary import SCENARIO_NAMES
 
 
@@ -61,10 +63,28 @@ def _add_disk_flags(p: argparse.ArgumentParser) -> None:
         metavar="R_M,ANGLE_DEG,STIFFNESS_N_M",
         help="a point guide (repeatable; replaces the file's guides)",
     )
+    g.add_argument(
+        "--temperature-rise-k",
+        metavar="R_M:RISE_K,...",
+        help="radial temperature rise profile, piecewise linear (replaces the file's [thermal])",
+    )
+    g.add_argument(
+        "--tension-band",
+        action="append",
+        default=None,
+        metavar="R_M,WIDTH_M,EIGENSTRAIN",
+        help="a roll-tensioned band (repeatable; replaces the file's [[tensioning]])",
+    )
 
 
 def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> Any:
-    from .solver.diskfile import Overrides, parse_guide, read_disk_data
+    from .solver.diskfile import (
+        Overrides,
+        parse_guide,
+        parse_temperature_rise,
+        parse_tension_band,
+        read_disk_data,
+    )
     from .solver.model import DiskModel
 
     over = Overrides(
@@ -76,6 +96,10 @@ def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> 
         density_kg_m3=args.density_kg_m3,
         no_guides=args.no_guides,
         guides=tuple(parse_guide(g) for g in (args.guide or [])),
+        temperature_rise=(
+            parse_temperature_rise(args.temperature_rise_k) if args.temperature_rise_k else ()
+        ),
+        tension_bands=tuple(parse_tension_band(b) for b in (args.tension_band or [])),
         max_speed_rpm=max_speed_rpm,
     )
     return DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
@@ -118,6 +142,10 @@ def _summary(fmap: Any, out: TextIO, seconds: float) -> None:
 def cmd_map(args: argparse.Namespace) -> int:
     from .solver.analysis import compute_map
 
+    if args.plot:
+        from .plots import require_matplotlib
+
+        require_matplotlib("map --plot")
     model = load_model(args, args.rpm_max)
     bar = ProgressBar(sys.stderr, sys.stderr.isatty() and not args.quiet, "flutter map")
     t0 = time.perf_counter()
@@ -140,6 +168,43 @@ def cmd_map(args: argparse.Namespace) -> int:
         for what, path in (("map", args.out), ("Campbell plot", args.plot)):
             if path:
                 sys.stdout.write(f"{what} written to {path}\n")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Versions and the BLAS thread pools in force in this (CLI) process: what a bug report
+    needs, and the check that the package's thread limit holds (see ``threads``)."""
+    import platform
+
+    import numpy
+    import scipy
+    from threadpoolctl import threadpool_info
+
+    from . import __version__
+    from .threads import blas_threads
+
+    pools = [
+        {k: pool.get(k) for k in ("internal_api", "user_api", "prefix", "version", "num_threads")}
+        for pool in threadpool_info()
+    ]
+    info = {
+        "disk_flutter_ros": __version__,
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "blas_threads": blas_threads(),
+        "thread_pools": pools,
+    }
+    if args.json:
+        sys.stdout.write(json.dumps(info) + "\n")
+        return 0
+    for key in ("disk_flutter_ros", "python", "numpy", "scipy", "blas_threads"):
+        sys.stdout.write(f"{key:18s} {info[key]}\n")
+    for pool in pools:
+        sys.stdout.write(
+            f"thread pool        {pool['internal_api']} {pool['version']} ({pool['prefix']}):"
+            f" {pool['num_threads']} threads\n"
+        )
     return 0
 
 
@@ -230,7 +295,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
         from .sim import default_probes
 
         probes = default_probes(model)[: max(args.probes, 1)]
-    sim = Simulator(model, probes=probes, config=config, seed=args.seed)
+    physics = model
+    if args.true_disk:
+        from .solver.diskfile import load_disk
+
+        physics = load_disk(args.true_disk)
+    sim = Simulator(physics, probes=probes, config=config, seed=args.seed)
     name = scenario.name if scenario is not None else "profile"
     sys.stderr.write(
         f"disk-flutter sim: {name}: {profile.to_text()} ({profile.duration_s:.1f} s)\n"
@@ -257,6 +327,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
                 if scenario is not None
                 else {"profile": profile.to_text()}
             )
+            if physics is not model:  # the saw differs from the model: only the truth says so
+                truth = {**truth, "true_disk_model": physics.to_dict()}
             return run_metadata(model, name, config, args.seed, truth)
 
         t0 = time.perf_counter()
@@ -383,6 +455,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_map)
 
+    p = sub.add_parser("info", help="versions and the BLAS thread pools this process uses")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_info)
+
     p = sub.add_parser("modes", help="eigenvalues at one speed, with labels")
     _add_disk_flags(p)
     p.add_argument("--rpm", type=float, required=True, metavar="X", help="speed (rpm)")
@@ -391,6 +467,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sim", help="the simulated saw: live on ROS topics or into a bag")
     _add_disk_flags(p)
+    p.add_argument(
+        "--true-disk",
+        metavar="FILE",
+        help="simulate this saw (disk file) instead of the model: the bag's disk model, the "
+        "map and the scenario stay the model's; the truth goes into the ground truth only",
+    )
     p.add_argument("--map", metavar="MAP_JSON", help="flutter map of the disk (else computed)")
     src = p.add_mutually_exclusive_group()
     src.add_argument(
@@ -461,7 +543,7 @@ def build_parser() -> argparse.ArgumentParser:
         "safe_speed, spectrum in the saw namespace, /diagnostics and /clock until "
         "SIGINT/SIGTERM or --duration.",
     )
-    from .ros.recorder import add_arguments as add_record_arguments
+    from .ros.record_args import add_arguments as add_record_arguments
 
     add_record_arguments(p)
     p.set_defaults(func=cmd_record, takes_ros_args=True)
@@ -488,6 +570,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _live_command(args: argparse.Namespace) -> str:
+    """The command as the user typed it, if it needs ROS 2; else ''."""
+    if args.command in ("monitor", "record", "dashboard", "demo"):
+        return str(args.command)
+    if args.command == "sim" and args.ros:
+        return "sim --ros"
+    if args.command == "replay" and args.republish:
+        return "replay --republish"
+    return ""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
@@ -495,6 +588,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.ros_args = extra
     try:
+        limit_process()
+        live = _live_command(args)
+        if live:
+            from .ros.available import require_ros
+
+            require_ros(live)
+        if args.command == "dashboard" and importlib.util.find_spec("aiohttp") is None:
+            raise MissingDependencyError(
+                "dashboard needs aiohttp: pip install 'disk_flutter_ros[dashboard]'"
+            )
         return int(args.func(args))
     except DiskFlutterError as exc:
         sys.stderr.write(f"disk-flutter {args.command}: error: {exc}\n")

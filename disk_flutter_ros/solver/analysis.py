@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError
+from ..threads import blas_limited
 from ..vocabulary import mode_key
 from .convergence import estimate
 from .critical import (
@@ -89,6 +90,7 @@ def rigid_body_warnings(system: DiskSystem) -> list[str]:
     return out
 
 
+@blas_limited
 def compute_map(
     model: DiskModel,
     options: SweepOptions | None = None,
