@@ -2,8 +2,8 @@
 
 The richer discretisation has CONVERGENCE_EXTRA_DIAMETERS more nodal diameters (point
 guides converge with N: the default disk's guided critical speeds move 0.27 % from N = 8
-to N = 16) and, when edge loads are applied, CONVERGENCE_EXTRA_CIRCLES more nodal
-circles (the free-plate basis converges slowest in S under in-plane edge stress; with
+to N = 16) and, with edge loads or eigenstrain prestress, CONVERGENCE_EXTRA_CIRCLES more
+nodal circles (the free-plate basis converges slowest in S under in-plane edge stress; with
 rotation stress alone S = 3 -> 5 moves the default disk's critical speeds < 0.01 %).
 Critical speeds of the richer model come from its own pencil (exact, cheap); each zone
 edge is moved by the change of the growth rate there, one eigenvalue solve of the richer
@@ -106,6 +106,7 @@ def richer_model(model: DiskModel) -> DiskModel:
     d = model.discretisation
     e = model.edge_loads
     loaded = e.inner_traction_pa != 0.0 or e.outer_traction_pa != 0.0
+    loaded = loaded or model.thermal is not None or bool(model.tensioning)
     n = min(d.nodal_diameters + CONVERGENCE_EXTRA_DIAMETERS, 40)
     s = min(d.nodal_circles + (CONVERGENCE_EXTRA_CIRCLES if loaded else 0), 20)
     size = max(d.radial_basis_size, s + 4)
