@@ -239,3 +239,20 @@ def test_disk_file_sections_round_trip_and_errors() -> None:
         d[key] = value
         with pytest.raises(ConfigError, match=field_name.replace("[", r"\[").replace("]", r"\]")):
             DiskModel.from_dict(d)
+
+
+def test_a_disk_buckled_at_rest_is_reported_as_such() -> None:
+    """+15 K at the rim (quadratic) buckles the default disk's (2,0) mode at rest: its
+    unguided (2,0) stiffness turns negative (checked directly on the plate block), and the
+    map says the disk cannot run instead of offering a zone list as a map of speeds."""
+    from disk_flutter_ros.solver.analysis import compute_map
+
+    base = load_disk()
+    hot = dataclasses.replace(base, thermal=hot_rim(A, B, 15.0))
+    s = assemble(hot)
+    sel = (s.dofs.n == 2) & (s.dofs.kind == 0)
+    assert np.linalg.eigvalsh(s.conservative_stiffness(0.0, guided=False)[np.ix_(sel, sel)])[0] < 0
+    fmap = compute_map(hot, max_rpm=600.0)
+    assert fmap.warnings[0].startswith("statically unstable at rest")
+    assert "(2,0)" in fmap.warnings[0]
+    assert not any("statically" in w for w in compute_map(base, max_rpm=600.0).warnings)

@@ -17,6 +17,7 @@ from .critical import (
     free_rigid_motions,
     interlacing_check,
     loaded_rigid_motions,
+    static_instability,
 )
 from .eigen import ModeSet, mode_set, rad_s_from_rpm
 from .flutter_map import FlutterMap
@@ -118,7 +119,8 @@ def compute_map(
         critical_modes=[(c.n, c.s) for c in crit],
     )
     zones, extra = search.zones, search.evaluations
-    warnings = rigid_body_warnings(system)
+    buckled = static_instability(system)
+    warnings = ([buckled] if buckled else []) + rigid_body_warnings(system)
     if search.unresolved_rpm > 0:
         warnings.append(
             f"zone search stopped at its solve budget (zones.solve_budget_per_grid_point = "

@@ -220,3 +220,28 @@ def interlacing_check(system: DiskSystem, max_speed_rad_s: float) -> Interlacing
         constraints=m,
         holds=holds,
     )
+
+
+def static_instability(system: DiskSystem) -> str:
+    """A plain-words warning if the disk is statically unstable at rest (its in-plane
+    stresses buckle it: the guided stiffness K_eff(0), free rigid motions set aside, has a
+    negative eigenvalue), else ''. Such a disk cannot run: its zone list describes a saw
+    that is already bent, and must not be read as a map of safe speeds."""
+    P = _complement(system, free_rigid_motions(system))
+    K0 = P.T @ system.conservative_stiffness(0.0) @ P
+    vals, vecs = np.linalg.eigh(0.5 * (K0 + K0.T))
+    scale = max(float(np.max(np.abs(vals), initial=0.0)), 1e-300)
+    negative = np.flatnonzero(vals < -1e-9 * scale)
+    if negative.size == 0:
+        return ""
+    d = system.dofs
+    q = P @ vecs[:, negative[0]]
+    key = d.n * (d.s.max() + 1) + d.s
+    k = int(np.argmax(np.bincount(key, weights=q * q)))
+    n, s = divmod(k, int(d.s.max()) + 1)
+    return (
+        f"statically unstable at rest: the in-plane stresses (edge loads, temperature, "
+        f"tensioning) buckle the disk ({negative.size} negative stiffness eigenvalue(s) at "
+        f"0 rpm, the lowest mostly mode ({n},{s})); it cannot run like this, and the zones "
+        "listed do not describe safe speeds"
+    )
