@@ -348,40 +348,92 @@ def cmd_replay(args: argparse.Namespace) -> int:
             json.dump({"message_counts": counts}, sys.stdout)
             sys.stdout.write("\n")
         return 0
-    from .replay import replay
+    from pathlib import Path
+
+    from .replay import recording_runs, replay
     from .replay.report import write_report
 
-    fmap, source = replay_map(args, args.bags[0])
-    t0 = time.perf_counter()
-    result = replay(args.bags, fmap, map_source=source)
-    wall = time.perf_counter() - t0
-    if args.report:
-        page = write_report(result, fmap, args.report)
-        sys.stderr.write(f"report written to {page}\n")
+    runs = recording_runs(args.bags)
+    maps: dict[str, tuple[Any, str]] = {}  # the map per disk, computed once
+    outputs = []
+    failed = False
+    t_all = time.perf_counter()
+    for run in runs:
+        fmap, source = _cached_replay_map(args, str(run[0]), maps)
+        t0 = time.perf_counter()
+        result = replay(run, fmap, map_source=source)
+        wall = time.perf_counter() - t0
+        failed = failed or bool(result.errors)
+        if args.report:
+            folder = Path(args.report)
+            if len(runs) > 1:  # one report per bag, each in its own folder
+                folder = folder / _report_name(run[0], [r[0] for r in runs])
+            page = write_report(result, fmap, folder)
+            sys.stderr.write(f"report written to {page}\n")
+        if args.json:
+            d = result.to_dict()
+            d["replay_wall_s"] = wall
+            outputs.append(d)
+        else:
+            if len(runs) > 1:
+                sys.stdout.write(f"{', '.join(str(p) for p in run)}:\n")
+            _print_replay(result, wall, source)
     if args.json:
-        d = result.to_dict()
-        d["replay_wall_s"] = wall
-        json.dump(d, sys.stdout, indent=1)
+        # one run: its result at the top level (as before); several: one per run under "bags"
+        doc = outputs[0] if len(outputs) == 1 else {"bags": outputs}
+        if len(outputs) > 1:
+            doc["replay_wall_s"] = time.perf_counter() - t_all
+        json.dump(doc, sys.stdout, indent=1)
         sys.stdout.write("\n")
-    else:
-        speed = result.duration_s / max(wall, 1e-9)
-        sys.stdout.write(
-            f"replayed {result.duration_s:.1f} s of bag time in {wall:.2f} s ({speed:.0f}x)"
-            f" on the map of the {source}\n"
-        )
-        for e in result.events:
-            rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:8.1f} rpm"
-            sys.stdout.write(f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {e['message']}\n")
-        for z in result.zones_entered:
-            sys.stdout.write(
-                f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
-                f"(worst state {z['max_state']})\n"
+    return 1 if failed else 0
+
+
+def _cached_replay_map(
+    args: argparse.Namespace, bag: str, maps: dict[str, tuple[Any, str]]
+) -> tuple[Any, str]:
+    """``replay_map`` computed once per disk (several bags of one saw share their map)."""
+    from .bag import PROJECT_METADATA, read_metadata
+
+    key = ""
+    if not (args.map or args.disk):
+        try:
+            key = (
+                read_metadata(bag, on_damage="report")
+                .get(PROJECT_METADATA, {})
+                .get("disk_model", "")
             )
-        for err in result.errors:
-            sys.stdout.write(f"  error: {err}\n")
-        for topic, n in sorted(result.message_counts.items()):
-            sys.stdout.write(f"  {topic}: {n['analysed']} of {n['present']} messages analysed\n")
-    return 1 if result.errors else 0
+        except DiskFlutterError:
+            key = ""
+    if key not in maps:
+        maps[key] = replay_map(args, bag)
+    return maps[key]
+
+
+def _report_name(first: Any, firsts: list[Any]) -> str:
+    """A run's report folder: its bag's name, with its place if two bags share a name."""
+    names = [p.stem if p.suffix == ".mcap" else p.name for p in firsts]
+    i = firsts.index(first)
+    return names[i] if names.count(names[i]) == 1 else f"{i + 1:02d}_{names[i]}"
+
+
+def _print_replay(result: Any, wall: float, source: str) -> None:
+    speed = result.duration_s / max(wall, 1e-9)
+    sys.stdout.write(
+        f"replayed {result.duration_s:.1f} s of bag time in {wall:.2f} s ({speed:.0f}x)"
+        f" on the map of the {source}\n"
+    )
+    for e in result.events:
+        rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:8.1f} rpm"
+        sys.stdout.write(f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {e['message']}\n")
+    for z in result.zones_entered:
+        sys.stdout.write(
+            f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
+            f"(worst state {z['max_state']})\n"
+        )
+    for err in result.errors:
+        sys.stdout.write(f"  error: {err}\n")
+    for topic, n in sorted(result.message_counts.items()):
+        sys.stdout.write(f"  {topic}: {n['analysed']} of {n['present']} messages analysed\n")
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

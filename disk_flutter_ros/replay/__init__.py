@@ -1,5 +1,5 @@
 """Bag replay analysis: the live Monitor fed from recorded bags, and its report."""
 
-from .run import ReplayResult, replay
+from .run import ReplayResult, recording_runs, replay
 
-__all__ = ["ReplayResult", "replay"]
+__all__ = ["ReplayResult", "recording_runs", "replay"]

@@ -16,6 +16,7 @@ kept.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..bag import BagError, BagReader
+from ..bag import PROJECT_METADATA, BagError, BagReader
 from ..monitor import Assessment, Monitor, MonitorConfig
 from ..solver.flutter_map import FlutterMap
 from ..threads import blas_limited
@@ -367,3 +368,55 @@ def _missing_inputs(path: str | Path, counts: dict[str, int]) -> list[str]:
             "(the replay read STALE throughout)"
         )
     return out
+
+
+#: rosbag2's name of the k-th split file of a recording: ``<name>_<k>.mcap``.
+_SPLIT_NAME = re.compile(r"^(?P<stem>.+)_(?P<k>\d+)$")
+
+
+def _recording_key(path: Path) -> tuple[Any, ...] | None:
+    """What makes files the splits of one recording: an explicit ``recording_id`` in the
+    project metadata, else the same folder, the same rosbag2 split stem (``name_<k>``) and
+    the same project metadata. None: a run of its own (not a split, or unreadable)."""
+    try:
+        meta = BagReader(path, on_damage="report").metadata()
+    except BagError:
+        return None
+    project = meta.get(PROJECT_METADATA, {})
+    if project.get("recording_id"):
+        return ("id", project["recording_id"])
+    m = _SPLIT_NAME.match(path.stem) if path.is_file() else None
+    if m is None or not project:
+        return None
+    return ("split", str(path.parent.resolve()), m.group("stem"), tuple(sorted(project.items())))
+
+
+def _start_ns(path: Path) -> int:
+    try:
+        start = BagReader(path, on_damage="report").summary().start_ns
+    except BagError:
+        start = None
+    return -1 if start is None else start
+
+
+def recording_runs(bags: Sequence[str | Path]) -> list[list[Path]]:
+    """Split ``bags`` into runs: each bag is a run of its own, except the split files of one
+    recording (see ``_recording_key``; the rosbag2 record is not compared: it differs per file),
+    which make one run, chained in time order (their first message). Runs keep the
+    order of their first bag on the command line."""
+    runs: list[list[Path]] = []
+    by_key: dict[tuple[Any, ...], list[Path]] = {}
+    for b in bags:
+        path = Path(b)
+        key = _recording_key(path)
+        if key is None:
+            runs.append([path])
+        elif key in by_key:
+            by_key[key].append(path)
+        else:
+            by_key[key] = [path]
+            runs.append(by_key[key])
+    for run in runs:
+        if len(run) > 1:
+            run.sort(key=_start_ns)
+    return runs
