@@ -12,7 +12,7 @@ export ROS_LOG_DIR ?= $(or $(TMPDIR),/tmp)/disk_flutter_ros-ros-log
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: install demo test lint bench convergence bags clean
+.PHONY: install demo fleet-demo test lint bench convergence bags clean
 
 install: $(STAMP) ros
 
@@ -32,6 +32,14 @@ demo: install
 	$(VENV)/bin/disk-flutter map --quiet --out $(OUT)/map.json --plot $(OUT)/campbell.png > /dev/null
 	$(VENV)/bin/disk-flutter demo --out $(OUT)/demo
 	@echo "Campbell diagram: $(OUT)/campbell.png"
+
+# A simulated mill (4 saws x 2 shifts, saw4 losing stiffness, one damaged bag) through
+# disk-flutter fleet on a local Dask cluster; exit 1 = some bag had errors (the damaged one).
+fleet-demo: install
+	$(VPY) -m disk_flutter_ros.fleet.demo $(OUT)/fleet-demo/bags
+	$(VENV)/bin/disk-flutter fleet $(OUT)/fleet-demo/bags --workers 2 --out $(OUT)/fleet-demo/report \
+	  || test $$? -eq 1
+	@echo "Fleet report: $(OUT)/fleet-demo/report/index.html"
 
 lint: install
 	$(VENV)/bin/ruff check disk_flutter_ros tests benchmarks

@@ -436,6 +436,51 @@ def _print_replay(result: Any, wall: float, source: str) -> None:
         sys.stdout.write(f"  {topic}: {n['analysed']} of {n['present']} messages analysed\n")
 
 
+def cmd_fleet(args: argparse.Namespace) -> int:
+    from .fleet.driver import require_dask
+
+    require_dask("fleet")
+    from .fleet.driver import run_fleet
+    from .fleet.report import fleet_document, write_fleet_report
+    from .fleet.trend import saw_trends
+
+    def on_cluster(address: str, workers: int, dashboard: str) -> None:
+        board = dashboard or "disabled"
+        sys.stderr.write(f"fleet: scheduler {address}, {workers} workers, dashboard {board}\n")
+
+    bar = ProgressBar(sys.stderr, sys.stderr.isatty(), "bags")
+    run = run_fleet(
+        args.paths,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        map_file=args.map,
+        disk_file=args.disk,
+        shift_hours=args.shift_hours,
+        progress=bar,
+        on_cluster=on_cluster,
+    )
+    saws = saw_trends(run.results, args.reference_rpm, args.drift_percent / 100.0)
+    page = write_fleet_report(args.out, run.scheduler, run.workers, run.results, saws)
+    damaged = [r for r in run.results if r["errors"]]
+    if args.json:
+        json.dump(fleet_document(run.scheduler, run.workers, run.results, saws), sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(
+            f"{len(run.results)} bags ({run.reused} kept from {args.out}), {len(saws)} saws, "
+            f"{len(damaged)} with errors; report {page}\n"
+        )
+        for saw, t in saws.items():
+            change = t["frequency_change"]
+            text = "no trend" if change is None else f"frequency {100 * change:+.2f} %"
+            verdict = "DRIFTING (maintenance: saw filer)" if t["drifting"] else "steady"
+            sys.stdout.write(f"  {saw}: {len(t['bags'])} bags, {text}: {verdict}\n")
+        for r in damaged:
+            sys.stdout.write(f"  error: {r['errors'][0]}\n")
+    return 1 if damaged else 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -539,6 +584,47 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--speedup", type=float, default=1.0, help="republish pace (x real time)")
     p.set_defaults(func=cmd_replay, takes_ros_args=True)
+
+    p = sub.add_parser(
+        "fleet",
+        help="analyse a mill's bags (every saw, every shift) on Dask distributed",
+        description="Finds the bags (recursively), groups them by saw and shift, replays each "
+        "through the same Monitor on Dask workers and writes the fleet report (index.html, "
+        "fleet.json, fleet.csv) into --out. Needs disk_flutter_ros[fleet].",
+    )
+    p.add_argument("paths", nargs="+", metavar="DIR_OR_GLOB")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="an existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_count,
+        metavar="N",
+        help="worker processes of the local cluster (default: one per CPU); with "
+        "--scheduler: wait for N workers",
+    )
+    p.add_argument("--out", default="out/fleet", metavar="DIR", help="report and results")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--map", metavar="MAP_JSON", help="one flutter map for every bag")
+    g.add_argument("--disk", metavar="FILE", help="disk file for bags without a disk model")
+    p.add_argument("--shift-hours", type=float, default=8.0, metavar="H", help="shift length (h)")
+    p.add_argument(
+        "--reference-rpm",
+        type=float,
+        metavar="R",
+        help="speed of the frequency trend (default: each saw's most measured speed)",
+    )
+    p.add_argument(
+        "--drift-percent",
+        type=float,
+        default=1.0,
+        metavar="P",
+        help="frequency change that flags a drifting saw (%%, default %(default)s)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_fleet)
 
     p = sub.add_parser(
         "demo",

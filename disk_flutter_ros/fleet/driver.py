@@ -1,0 +1,232 @@
+"""Run a fleet of bags on Dask distributed (the only module of the package importing dask).
+
+The cluster: a ``LocalCluster`` of worker processes on this PC (loopback only, one thread
+per worker, BLAS limited to one thread) by default, or an existing scheduler by address
+(``tcp://host:8786``; bags, maps and the output folder must then be on a file system every
+worker sees, at the same paths). The flutter maps (one per disk model found in the bags) are
+tasks too; then each bag is a task of its own (``task.analyse_bag``) with ``retries``: a
+task whose worker died is rerun by the scheduler on another worker (that is Dask's own
+fault tolerance), a bag that is damaged gives a result with its errors, and a task that
+still fails is reported as that bag's error. Results already in ``out_dir`` for the same
+bag (size, mtime) and map are reused (a resumed run).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..bag import PROJECT_METADATA, BagError, read_metadata
+from ..errors import ConfigError, MissingDependencyError
+from .discover import SHIFT_HOURS, bag_info, find_bags
+from .task import analyse_bag, done_result, file_sha256
+
+INSTALL_HINT = "pip install 'disk_flutter_ros[fleet]'"
+#: Reruns of a bag's task after an error (a lost worker is rerun by Dask besides these).
+RETRIES = 2
+#: Where the dask dashboard is asked to listen (loopback; another port if taken).
+DASHBOARD_ADDRESS = "127.0.0.1:8787"
+
+Progress = Callable[[int, int], None]
+
+
+def require_dask(what: str = "fleet") -> None:
+    """Raise a one-line :class:`MissingDependencyError` without dask and distributed."""
+    import importlib.util
+
+    if any(importlib.util.find_spec(m) is None for m in ("dask", "distributed")):
+        raise MissingDependencyError(f"{what} needs dask and distributed: {INSTALL_HINT}")
+
+
+@dataclass
+class FleetRun:
+    """What a fleet run did: the scheduler's address, the workers, the dashboard (``""``
+    when disabled), per-bag results in bag order, how many were reused from ``out_dir``."""
+
+    scheduler: str
+    workers: int
+    dashboard: str
+    results: list[dict[str, Any]] = field(default_factory=list)
+    reused: int = 0
+
+
+def _model_key(bag: Path) -> str:
+    """The disk model JSON recorded in a bag ('' if none or unreadable)."""
+    try:
+        return str(
+            read_metadata(bag, on_damage="report").get(PROJECT_METADATA, {}).get("disk_model", "")
+        )
+    except BagError:
+        return ""
+
+
+def _write_map(model_json: str, disk_file: str | None, path: str) -> str:
+    """Compute the map of a disk model (JSON text; '' = ``disk_file`` or the default disk)
+    and save it at ``path`` (atomically); returns ``path``. Runs as a Dask task."""
+    from ..solver.analysis import compute_map
+    from ..solver.diskfile import load_disk
+    from ..solver.model import DiskModel
+    from ..threads import limit_process
+
+    limit_process()
+    model = DiskModel.from_dict(json.loads(model_json)) if model_json else load_disk(disk_file)
+    tmp = f"{path}.{os.getpid()}.tmp"
+    compute_map(model).save(tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        client = Client(scheduler, timeout="30s")
+        if workers:
+            client.wait_for_workers(workers, timeout=120)
+        return client, None
+    n = workers or max(os.cpu_count() or 1, 1)
+    try:
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=DASHBOARD_ADDRESS,
+            silence_logs=logging.ERROR,
+        )
+    except OSError:  # the dashboard could not bind: run without it
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    return Client(cluster), cluster
+
+
+def _dashboard(client: Any) -> str:
+    try:
+        if "dashboard" not in client.scheduler_info().get("services", {}):
+            return ""
+        return str(client.dashboard_link)
+    except Exception:  # informative only
+        return ""
+
+
+def _failed(bag: Path, shift_hours: float, exc: BaseException) -> dict[str, Any]:
+    info = bag_info(bag, shift_hours)
+    return {
+        "path": str(bag),
+        "saw": info.saw,
+        "shift": info.shift,
+        "start_ns": info.start_ns,
+        "message_counts": {},
+        "worst_state": None,
+        "zones_entered": [],
+        "lockins": [],
+        "alarms": [],
+        "time_in_state_s": {},
+        "worst_amplitude_m": None,
+        "duration_s": 0.0,
+        "modes": [],
+        "errors": [f"{bag}: the analysis failed: {type(exc).__name__}: {exc}"],
+    }
+
+
+def run_fleet(
+    patterns: Sequence[str],
+    out_dir: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    map_file: str | None = None,
+    disk_file: str | None = None,
+    shift_hours: float = SHIFT_HOURS,
+    retries: int = RETRIES,
+    progress: Progress | None = None,
+    on_cluster: Callable[[str, int, str], None] | None = None,
+) -> FleetRun:
+    """Analyse every bag under ``patterns`` on Dask; results are also kept in
+    ``out_dir/results`` (see the module docstring). ``on_cluster(address, workers,
+    dashboard)`` is called once the cluster is up."""
+    require_dask()
+    if workers is not None and workers < 1:
+        raise ConfigError("--workers", workers, "must be a whole number >= 1")
+    if not shift_hours > 0 or 24.0 % shift_hours > 1e-9:
+        raise ConfigError("--shift-hours", shift_hours, "must divide 24 h")
+    bags = find_bags(patterns)
+    out = Path(out_dir)
+    (out / "maps").mkdir(parents=True, exist_ok=True)
+    # the map of each bag: --map, else its recorded disk model (else --disk / the default)
+    bag_models = {b: ("" if map_file else _model_key(b)) for b in bags}
+    client, cluster = _client(scheduler, workers)
+    try:
+        address = str(client.scheduler.address)
+        n_workers = len(client.scheduler_info().get("workers", {}))
+        run = FleetRun(address, n_workers, _dashboard(client))
+        if on_cluster is not None:
+            on_cluster(run.scheduler, run.workers, run.dashboard)
+        map_of: dict[str, str] = {}
+        pending = {}
+        for key in sorted(set(bag_models.values())):
+            if map_file:
+                map_of[key] = str(Path(map_file).resolve())
+                continue
+            ident = hashlib.sha256(f"{key}|{disk_file or ''}".encode()).hexdigest()[:16]
+            path = str((out / "maps" / f"map-{ident}.json").resolve())
+            map_of[key] = path
+            if not Path(path).is_file():
+                pending[key] = client.submit(
+                    _write_map, key, disk_file, path, key=f"map-{ident}", retries=retries
+                )
+        for f in pending.values():
+            f.result()  # a map that cannot be computed is an error of the run (bad disk)
+        shas = {k: file_sha256(p) for k, p in map_of.items()}
+        results: dict[Path, dict[str, Any]] = {}
+        futures = {}
+        for b in bags:
+            kept = done_result(out, b, shas[bag_models[b]])
+            if kept is not None:
+                results[b] = kept
+                continue
+            digest = hashlib.sha1(str(b.resolve()).encode()).hexdigest()[:12]
+            futures[b] = client.submit(
+                analyse_bag,
+                str(b),
+                map_of[bag_models[b]],
+                str(out.resolve()),
+                shift_hours,
+                key=f"bag-{b.stem}-{digest}-{shas[bag_models[b]][:8]}",
+                retries=retries,
+                pure=False,
+            )
+        run.reused = len(results)
+        total = len(bags)
+        if progress is not None:
+            progress(len(results), total)
+        from distributed import as_completed
+
+        which = {f.key: b for b, f in futures.items()}
+        for fut in as_completed(list(futures.values())):
+            b = which[fut.key]
+            try:
+                results[b] = fut.result()
+            except Exception as exc:  # reported as that bag's error
+                results[b] = _failed(b, shift_hours, exc)
+            if progress is not None:
+                progress(len(results), total)
+        run.workers = max(run.workers, len(client.scheduler_info().get("workers", {})))
+        run.results = [results[b] for b in bags]
+        return run
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
