@@ -380,7 +380,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
             _print_replay(result, wall, source)
     if args.json:
         # one run: its result at the top level (as before); several: one per run under "bags"
-        doc = outputs[0] if len(outputs) == 1 else {"bags": outputs}
+        doc: dict[str, Any] = outputs[0] if len(outputs) == 1 else {"bags": outputs}
         if len(outputs) > 1:
             doc["replay_wall_s"] = time.perf_counter() - t_all
         json.dump(doc, sys.stdout, indent=1)
@@ -437,8 +437,10 @@ def _print_replay(result: Any, wall: float, source: str) -> None:
 
 
 def cmd_fleet(args: argparse.Namespace) -> int:
+    from .fleet.discover import find_bags
     from .fleet.driver import require_dask
 
+    find_bags(args.paths)  # a path that names nothing is an error before anything starts
     require_dask("fleet")
     from .fleet.driver import run_fleet
     from .fleet.report import fleet_document, write_fleet_report

@@ -38,10 +38,11 @@ Progress = Callable[[int, int], None]
 
 def require_dask(what: str = "fleet") -> None:
     """Raise a one-line :class:`MissingDependencyError` without dask and distributed."""
-    import importlib.util
-
-    if any(importlib.util.find_spec(m) is None for m in ("dask", "distributed")):
-        raise MissingDependencyError(f"{what} needs dask and distributed: {INSTALL_HINT}")
+    try:
+        import dask  # noqa: F401
+        import distributed  # noqa: F401
+    except ImportError as exc:
+        raise MissingDependencyError(f"{what} needs dask and distributed: {INSTALL_HINT}") from exc
 
 
 @dataclass
