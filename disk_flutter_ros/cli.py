@@ -448,6 +448,8 @@ def cmd_fleet(args: argparse.Namespace) -> int:
 
     def on_cluster(address: str, workers: int, dashboard: str) -> None:
         board = dashboard or "disabled"
+        if dashboard and importlib.util.find_spec("bokeh") is None:
+            board += " (its pages need bokeh: pip install bokeh)"
         sys.stderr.write(f"fleet: scheduler {address}, {workers} workers, dashboard {board}\n")
 
     bar = ProgressBar(sys.stderr, sys.stderr.isatty(), "bags")

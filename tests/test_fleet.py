@@ -113,13 +113,10 @@ def cluster(tmp_path_factory):
             )
         yield address, procs
     finally:
+        for p in procs:  # ours, holding nothing worth a clean shutdown
+            p.kill()
         for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+            p.wait(timeout=30)
 
 
 def fleet_cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess[str]:
@@ -155,26 +152,44 @@ def kill_a_worker_running_a_bag(address: str, procs: list[subprocess.Popen[str]]
     return out
 
 
-def test_fleet_on_a_scheduler_and_worker_processes_survives_a_killed_worker(fleet, cluster):
-    root, bags, map_file = fleet
-    address, procs = cluster
-    out = root / "out-cluster"
+@pytest.fixture(scope="module")
+def killed_run(fleet, cluster):
+    """fleet --json on the scheduler (the bags given as a glob of the saws' folders) while a
+    watcher SIGKILLs the first worker seen running a bag's task."""
     import threading
 
+    root, _bags, map_file = fleet
+    address, procs = cluster
+    out = root / "out-cluster"
     killed: dict = {}
     watcher = threading.Thread(
         target=lambda: killed.update(kill_a_worker_running_a_bag(address, procs))
     )
     watcher.start()
     proc = fleet_cli(
-        str(root / "bags"), "--scheduler", address, "--map", str(map_file), "--out", str(out)
+        str(root / "bags" / "saw*"),
+        "--scheduler",
+        address,
+        "--map",
+        str(map_file),
+        "--out",
+        str(out),
+        "--json",
     )
-    proc_json = proc
     watcher.join(timeout=150)
+    return proc, killed, out
+
+
+def test_fleet_on_a_scheduler_and_worker_processes_survives_a_killed_worker(
+    fleet, cluster, killed_run
+):
+    root, bags, map_file = fleet
+    address, procs = cluster
+    proc, killed, out = killed_run
     assert killed, "no worker was seen running a bag"
-    assert procs[1:][0].poll() is not None or procs[1:][1].poll() is not None
+    assert sum(p.poll() is not None for p in procs[1:]) == 1  # one worker is gone
     # the job completed: every bag has a result, the damaged one with its error (exit 1)
-    assert proc_json.returncode == 1, proc_json.stderr
+    assert proc.returncode == 1, proc.stderr
     doc = json.loads((out / "fleet.json").read_text())
     assert doc["scheduler"] == address
     assert [b["path"] for b in doc["bags"]] == [str(b) for b in sorted(bags)]
@@ -194,10 +209,12 @@ def test_fleet_on_a_scheduler_and_worker_processes_survives_a_killed_worker(flee
     assert cut["errors"] and "saw2_shift2.mcap" in cut["errors"][0]
     assert "byte" in cut["errors"][0]
     assert all(not b["errors"] for p, b in by_path.items() if p != cut["path"])
-    assert "1 with errors" in proc.stdout
+    assert json.loads(proc.stdout)["bags"] == [
+        {k: b[k] for k in json.loads(proc.stdout)["bags"][0]} for b in doc["bags"]
+    ]
 
 
-def test_the_softening_saw_is_flagged_by_the_change_its_true_model_predicts(fleet, cluster):
+def test_the_softening_saw_is_flagged_by_the_change_its_true_model_predicts(fleet, killed_run):
     """saw3's true saw is 6 % softer in shift 2: the measured frequency change at the
     reference speed matches the solver's modes of the true vs the nominal model there (an
     independent path: the solver's eigenvalues, not the simulated spectra), within 0.5 %
@@ -207,17 +224,7 @@ def test_the_softening_saw_is_flagged_by_the_change_its_true_model_predicts(flee
     from disk_flutter_ros.solver.system import assemble
 
     root, bags, map_file = fleet
-    address, _procs = cluster
-    proc = fleet_cli(
-        str(root / "bags" / "saw*"),
-        "--scheduler",
-        address,
-        "--map",
-        str(map_file),
-        "--out",
-        str(root / "out-trend"),
-        "--json",
-    )
+    proc, _killed, _out = killed_run
     assert proc.returncode == 1, proc.stderr
     doc = json.loads(proc.stdout)
     assert set(doc) >= {"scheduler", "workers", "bags", "saws"}
@@ -293,53 +300,37 @@ def test_a_local_cluster_run_then_a_resumed_run_keeps_the_results_done(fleet, cl
     assert "Fleet flutter report" in (out / "index.html").read_text()
 
 
-def test_fleet_without_dask_says_what_to_install(tmp_path):
-    code = (
-        "import sys; sys.modules['dask'] = None; sys.modules['distributed'] = None\n"
-        "from disk_flutter_ros.cli import main; sys.exit(main(sys.argv[1:]))"
-    )
-    proc = subprocess.run(
-        [sys.executable, "-c", code, "fleet", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=60,
-    )
-    assert proc.returncode == 2
-    assert proc.stderr.strip().count("\n") == 0
-    assert "disk_flutter_ros[fleet]" in proc.stderr and "Traceback" not in proc.stderr
+def test_fleet_without_dask_says_what_to_install(tmp_path, monkeypatch, capsys):
+    from disk_flutter_ros.cli import main
+
+    monkeypatch.setitem(sys.modules, "dask", None)  # an import of it fails, as uninstalled
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    assert main(["fleet", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "disk_flutter_ros[fleet]" in err
+    assert "Traceback" not in err
 
 
-def test_fleet_names_a_path_that_matches_nothing(tmp_path):
-    proc = fleet_cli(str(tmp_path / "nope*"), "--out", str(tmp_path / "o"))
-    assert proc.returncode == 2
-    assert "DIR_OR_GLOB" in proc.stderr and "nope*" in proc.stderr
+def test_fleet_names_a_path_that_matches_nothing(tmp_path, capsys):
+    from disk_flutter_ros.cli import main
+
+    assert main(["fleet", str(tmp_path / "nope*"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "DIR_OR_GLOB" in err and "nope*" in err and err.count("\n") == 1
 
 
-def test_replay_of_several_bags_gives_one_run_each(fleet, tmp_path):
+def test_replay_of_several_bags_gives_one_run_each(fleet, tmp_path, capsys):
     """replay A B: per-bag results under "bags", each equal to replaying that bag alone;
     one report folder each."""
     _root, bags, map_file = fleet
+    from disk_flutter_ros.cli import main
+
     a, b = str(bags[0]), str(bags[2])
-    proc = subprocess.run(
-        [
-            str(BIN / "disk-flutter"),
-            "replay",
-            a,
-            b,
-            "--map",
-            str(map_file),
-            "--json",
-            "--report",
-            str(tmp_path / "rep"),
-        ],
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=120,
+    code = main(
+        ["replay", a, b, "--map", str(map_file), "--json", "--report", str(tmp_path / "rep")]
     )
-    assert proc.returncode == 0, proc.stderr
-    d = json.loads(proc.stdout)
+    assert code == 0
+    d = json.loads(capsys.readouterr().out)
     assert [r["bags"] for r in d["bags"]] == [[a], [b]]
     from disk_flutter_ros.solver.flutter_map import FlutterMap
 
