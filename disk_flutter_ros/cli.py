@@ -477,9 +477,12 @@ def cmd_fleet(args: argparse.Namespace) -> int:
         )
         for saw, t in saws.items():
             change = t["frequency_change"]
-            text = "no trend" if change is None else f"frequency {100 * change:+.2f} %"
-            verdict = "DRIFTING (maintenance: saw filer)" if t["drifting"] else "steady"
-            sys.stdout.write(f"  {saw}: {len(t['bags'])} bags, {text}: {verdict}\n")
+            if change is None:
+                text = f"{len(t['points'])} measured at the reference speed: no trend"
+            else:
+                verdict = "DRIFTING (maintenance: saw filer)" if t["drifting"] else "steady"
+                text = f"frequency {100 * change:+.2f} %: {verdict}"
+            sys.stdout.write(f"  {saw}: {len(t['bags'])} bags, {text}\n")
         for r in damaged:
             sys.stdout.write(f"  error: {r['errors'][0]}\n")
     return 1 if damaged else 0

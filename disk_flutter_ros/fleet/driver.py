@@ -83,6 +83,16 @@ def _write_map(model_json: str, disk_file: str | None, path: str) -> str:
     return path
 
 
+def _prepare_worker() -> int:
+    """On each worker once the cluster is up: the BLAS limit and the imports a bag's task
+    needs (so the first bag of each worker does not pay them). Returns the process id."""
+    from ..threads import limit_process
+    from . import task  # noqa: F401
+
+    limit_process()
+    return os.getpid()
+
+
 def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     from distributed import Client, LocalCluster
 
@@ -171,6 +181,7 @@ def run_fleet(
     client, cluster = _client(scheduler, workers)
     try:
         address = str(client.scheduler.address)
+        client.run(_prepare_worker)
         n_workers = len(client.scheduler_info().get("workers", {}))
         run = FleetRun(address, n_workers, _dashboard(client))
         if on_cluster is not None:

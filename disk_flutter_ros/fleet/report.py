@@ -154,7 +154,9 @@ def write_fleet_report(
                     ""
                     if t["stiffness_change"] is None
                     else f"{100 * t['stiffness_change']:+.2f} %",
-                    "DRIFTING: send to the saw filer" if t["drifting"] else "steady",
+                    "DRIFTING: send to the saw filer"
+                    if t["drifting"]
+                    else ("no trend" if change is None else "steady"),
                 )
             )
             + "</tr>"
