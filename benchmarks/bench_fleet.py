@@ -15,7 +15,9 @@ CPU-bound bags: met / NOT met), the overhead per bag of going through Dask (1 wo
 serial, per bag), and the projected time of a mill-day (20 saws x 24 h of bags) per worker
 core.
 
-The machine's cores may be shared with other work: the figures are what this run measured.
+The machine's cores may be shared with other work: the figures are what this run measured;
+the CPU time (this process for serial, inside the tasks for the workers) shows how much
+of a core each got. The mill-day projection uses the workers' CPU time per bag.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_fleet.py [--duration-s 60]
 """
@@ -65,8 +67,8 @@ def fleet_bags(saws: int, shifts: int, duration_s: float) -> tuple[list[Path], P
     return sorted((folder / "bags").glob("*/*.mcap")), folder / "map.json"
 
 
-def timed_fleet(bags: list[Path], map_file: Path, workers: int) -> tuple[float, float, int]:
-    """(total wall s, wall s once the cluster is up, bags) of a fresh fleet run."""
+def timed_fleet(bags: list[Path], map_file: Path, workers: int) -> tuple[float, float, list[dict]]:
+    """(total wall s, wall s once the cluster is up, per-bag results) of a fresh run."""
     out = Path(tempfile.mkdtemp(prefix="bench_fleet_out_"))
     up: list[float] = []
     try:
@@ -82,7 +84,7 @@ def timed_fleet(bags: list[Path], map_file: Path, workers: int) -> tuple[float, 
     finally:
         shutil.rmtree(out, ignore_errors=True)
     assert not any(r["errors"] for r in run.results), [r["errors"] for r in run.results]
-    return t1 - t0, t1 - up[0], len(run.results)
+    return t1 - t0, t1 - up[0], run.results
 
 
 def main() -> int:
@@ -100,19 +102,28 @@ def main() -> int:
         f"{os.cpu_count()} CPUs"
     )
     analyse_bag(str(bags[0]), str(map_file))  # warm-up: imports, map load
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for b in bags:
         analyse_bag(str(b), str(map_file))
     serial = time.perf_counter() - t0
+    serial_cpu = time.process_time() - c0
     print(f"serial (this process, no Dask): {serial:7.2f} s  ({bag_time / serial:6.1f}x real time)")
+    print(f"  CPU {serial_cpu:.2f} s: {serial_cpu / serial:.2f} of a core was ours (shared)")
     rows = {}
     for workers in (1, 2):
-        total, running, done = timed_fleet(bags, map_file, workers)
-        assert done == n
+        total, running, results = timed_fleet(bags, map_file, workers)
+        assert len(results) == n
         rows[workers] = (total, running)
+        task_wall = sum(r["analysis_wall_s"] for r in results)
+        task_cpu = sum(r["analysis_cpu_s"] for r in results)
+        rows[workers] += (task_wall, task_cpu)
         print(
             f"fleet, {workers} worker{'s' if workers > 1 else ' '}: {total:7.2f} s total, "
             f"{running:7.2f} s once the cluster is up ({bag_time / running:6.1f}x real time)"
+        )
+        print(
+            f"  in the tasks: {task_wall:.2f} s wall, {task_cpu:.2f} s CPU; outside them "
+            f"{1e3 * (running * workers - task_wall) / n:.0f} ms per bag per worker slot"
         )
     speedup = serial / rows[2][1]
     speedup_total = serial / rows[2][0]
@@ -123,14 +134,20 @@ def main() -> int:
     print(f"2 workers vs 1 worker: {rows[1][1] / rows[2][1]:.2f}x once up")
     overhead = (rows[1][1] - serial) / n
     print(
+        f"CPU per bag: serial {serial_cpu / n:.2f} s, in a worker {rows[1][3] / n:.2f} s "
+        f"(1 worker), {rows[2][3] / n:.2f} s (2 workers); the wall figures depend on the CPU "
+        "the machine's other work leaves"
+    )
+    print(
         f"overhead of Dask per bag (1 worker - serial): {1e3 * overhead:+.0f} ms; "
         f"cluster start-up {rows[1][0] - rows[1][1]:.1f} s (1 worker), "
         f"{rows[2][0] - rows[2][1]:.1f} s (2 workers)"
     )
-    per_core = bag_time / rows[1][1]  # bag seconds per wall second on one worker
+    per_core = bag_time / rows[1][3]  # bag seconds per CPU second of one worker
     print(
-        f"mill-day (20 saws x 24 h = {MILL_DAY_H:g} h of bags): {MILL_DAY_H / per_core:.1f} h "
-        f"on one worker core, {MILL_DAY_H / per_core / 8:.2f} h on 8 cores (if it scales)"
+        f"mill-day (20 saws x 24 h = {MILL_DAY_H:g} h of bags, from the workers' CPU time): "
+        f"{MILL_DAY_H / per_core:.1f} h on one worker core, {MILL_DAY_H / per_core / 8:.2f} h "
+        "on 8 (if it scales)"
     )
     return 0
 

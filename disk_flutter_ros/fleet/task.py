@@ -15,6 +15,7 @@ import json
 import math
 import os
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -120,6 +121,7 @@ def analyse_bag(
     if not _limited:  # a Dask worker process: one BLAS thread (threads.py)
         limit_process()
         _limited = True
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     map_sha, fmap = _load_map(map_file)
     info = bag_info(bag, shift_hours)
     result = replay([bag], fmap, map_source=f"map file {Path(map_file).name}")
@@ -135,6 +137,9 @@ def analyse_bag(
             "worker_pid": os.getpid(),
         }
     )
+    # the cost of the bag on its worker (s): not part of the result's content
+    out["analysis_wall_s"] = time.perf_counter() - wall0
+    out["analysis_cpu_s"] = time.process_time() - cpu0
     try:
         out.update(bag_stamp(bag))
     except OSError as exc:
