@@ -63,10 +63,28 @@ def _add_disk_flags(p: argparse.ArgumentParser) -> None:
         metavar="R_M,ANGLE_DEG,STIFFNESS_N_M",
         help="a point guide (repeatable; replaces the file's guides)",
     )
+    g.add_argument(
+        "--temperature-rise-k",
+        metavar="R_M:RISE_K,...",
+        help="radial temperature rise profile, piecewise linear (replaces the file's [thermal])",
+    )
+    g.add_argument(
+        "--tension-band",
+        action="append",
+        default=None,
+        metavar="R_M,WIDTH_M,EIGENSTRAIN",
+        help="a roll-tensioned band (repeatable; replaces the file's [[tensioning]])",
+    )
 
 
 def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> Any:
-    from .solver.diskfile import Overrides, parse_guide, read_disk_data
+    from .solver.diskfile import (
+        Overrides,
+        parse_guide,
+        parse_temperature_rise,
+        parse_tension_band,
+        read_disk_data,
+    )
     from .solver.model import DiskModel
 
     over = Overrides(
@@ -78,6 +96,10 @@ def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> 
         density_kg_m3=args.density_kg_m3,
         no_guides=args.no_guides,
         guides=tuple(parse_guide(g) for g in (args.guide or [])),
+        temperature_rise=(
+            parse_temperature_rise(args.temperature_rise_k) if args.temperature_rise_k else ()
+        ),
+        tension_bands=tuple(parse_tension_band(b) for b in (args.tension_band or [])),
         max_speed_rpm=max_speed_rpm,
     )
     return DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
@@ -273,7 +295,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
         from .sim import default_probes
 
         probes = default_probes(model)[: max(args.probes, 1)]
-    sim = Simulator(model, probes=probes, config=config, seed=args.seed)
+    physics = model
+    if args.true_disk:
+        from .solver.diskfile import load_disk
+
+        physics = load_disk(args.true_disk)
+    sim = Simulator(physics, probes=probes, config=config, seed=args.seed)
     name = scenario.name if scenario is not None else "profile"
     sys.stderr.write(
         f"disk-flutter sim: {name}: {profile.to_text()} ({profile.duration_s:.1f} s)\n"
@@ -300,6 +327,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
                 if scenario is not None
                 else {"profile": profile.to_text()}
             )
+            if physics is not model:  # the saw differs from the model: only the truth says so
+                truth = {**truth, "true_disk_model": physics.to_dict()}
             return run_metadata(model, name, config, args.seed, truth)
 
         t0 = time.perf_counter()
@@ -542,6 +571,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sim", help="the simulated saw: live on ROS topics or into a bag")
     _add_disk_flags(p)
+    p.add_argument(
+        "--true-disk",
+        metavar="FILE",
+        help="simulate this saw (disk file) instead of the model: the bag's disk model, the "
+        "map and the scenario stay the model's; the truth goes into the ground truth only",
+    )
     p.add_argument("--map", metavar="MAP_JSON", help="flutter map of the disk (else computed)")
     src = p.add_mutually_exclusive_group()
     src.add_argument(
