@@ -370,3 +370,13 @@ def test_replay_chains_the_split_files_of_one_recording(fleet, tmp_path):
     assert chained["events"] == whole["events"]
     assert chained["message_counts"] == whole["message_counts"]
     assert chained["duration_s"] == whole["duration_s"]
+
+
+def test_fleet_names_a_scheduler_it_cannot_use(fleet, tmp_path, capsys):
+    from disk_flutter_ros.cli import main
+
+    root, _bags, _map = fleet
+    args = ["fleet", str(root / "bags"), "--scheduler", "nonsense://x", "--out", str(tmp_path)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler = 'nonsense://x': cannot connect" in err and err.count("\n") == 1

@@ -97,9 +97,19 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     from distributed import Client, LocalCluster
 
     if scheduler:
-        client = Client(scheduler, timeout="30s")
+        try:
+            client = Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ConfigError("--scheduler", scheduler, f"cannot connect: {reason}") from None
         if workers:
-            client.wait_for_workers(workers, timeout=120)
+            try:
+                client.wait_for_workers(workers, timeout=120)
+            except TimeoutError:
+                client.close()
+                raise ConfigError(
+                    "--workers", workers, "that many workers did not join within 120 s"
+                ) from None
         return client, None
     n = workers or max(os.cpu_count() or 1, 1)
     try:
