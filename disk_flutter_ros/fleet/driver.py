@@ -111,7 +111,12 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
                     "--workers", workers, "that many workers did not join within 120 s"
                 ) from None
         return client, None
+    import dask
+
     n = workers or max(os.cpu_count() or 1, 1)
+    # The workers' statistical profiler samples the task thread every 10 ms: CPU and GIL
+    # taken from the bags (the dashboard's profile page is empty without it).
+    dask.config.set({"distributed.worker.profile.enabled": False})
     try:
         cluster = LocalCluster(
             n_workers=n,
