@@ -380,3 +380,20 @@ def test_fleet_names_a_scheduler_it_cannot_use(fleet, tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "--scheduler = 'nonsense://x': cannot connect" in err and err.count("\n") == 1
+
+
+def test_a_bag_of_another_disk_than_the_map_is_reported_as_a_map_mismatch(fleet):
+    import dataclasses
+
+    from disk_flutter_ros.fleet.task import _map_mismatch
+    from disk_flutter_ros.solver.flutter_map import FlutterMap
+
+    _root, bags, map_file = fleet
+    fmap = FlutterMap.load(map_file)
+    assert _map_mismatch(str(bags[0]), fmap) == ""  # recorded on the map's own disk
+    g = fmap.model.geometry
+    other = dataclasses.replace(
+        fmap.model, geometry=dataclasses.replace(g, thickness_m=g.thickness_m * 1.1)
+    )
+    err = _map_mismatch(str(bags[0]), dataclasses.replace(fmap, model=other))
+    assert "MAP MISMATCH" in err and str(bags[0]) in err

@@ -21,9 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from ..bag import PROJECT_METADATA, read_metadata
 from ..bag.reader import bag_files
+from ..errors import DiskFlutterError
 from ..replay.run import ReplayResult, replay
-from ..solver.flutter_map import FlutterMap
+from ..solver.flutter_map import FlutterMap, model_hash
+from ..solver.model import DiskModel
 from ..threads import limit_process
 from ..vocabulary import STATE_LEVEL, State
 from .discover import SHIFT_HOURS, bag_info
@@ -126,6 +129,9 @@ def analyse_bag(
     info = bag_info(bag, shift_hours)
     result = replay([bag], fmap, map_source=f"map file {Path(map_file).name}")
     out = summarise(result, fmap)
+    mismatch = _map_mismatch(bag, fmap)
+    if mismatch:
+        out["errors"].insert(0, mismatch)
     out.update(
         {
             "path": str(bag),
@@ -151,6 +157,22 @@ def analyse_bag(
         tmp.write_text(json.dumps(out, indent=1) + "\n")
         tmp.replace(path)
     return out
+
+
+def _map_mismatch(bag: str, fmap: FlutterMap) -> str:
+    """An error when the bag records another disk model than the map's (as ``replay --map``
+    refuses it: MAP MISMATCH), else ''. The bag is still analysed on the map given."""
+    try:
+        record = read_metadata(bag, on_damage="report").get(PROJECT_METADATA, {})
+        recorded = model_hash(DiskModel.from_dict(json.loads(record["disk_model"])))
+    except (KeyError, ValueError, DiskFlutterError):
+        return ""
+    if recorded == fmap.model_sha256:
+        return ""
+    return (
+        f"{bag}: MAP MISMATCH: recorded on disk model {recorded[:12]}, analysed on the map of "
+        f"{fmap.model_sha256[:12]} ({fmap.model.name!r})"
+    )
 
 
 def summarise(result: ReplayResult, fmap: FlutterMap) -> dict[str, Any]:
