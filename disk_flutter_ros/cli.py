@@ -634,7 +634,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
             json.dump({"message_counts": counts}, sys.stdout)
             sys.stdout.write("\n")
         return 0
-    from .replay import replay
+    from pathlib import Path
+
+    from .replay import recording_runs, replay
     from .replay.report import write_report
 
     for bag in args.bags:
@@ -644,42 +646,144 @@ def cmd_replay(args: argparse.Namespace) -> int:
         path = getattr(args, flag, None)
         if path and not Path(path).is_file():
             raise UsageError(f"--{flag} {path}: no such file")
-    fmap, source = replay_map(args, args.bags[0])
-    t0 = time.perf_counter()
-    result = replay(args.bags, fmap, map_source=source)
-    wall = time.perf_counter() - t0
-    if args.report:
-        try:
-            page = write_report(result, fmap, args.report)
-        except OSError as exc:
-            raise UsageError(
-                f"--report {args.report}: cannot write the report ({exc.strerror or exc})"
-            ) from None
-        sys.stderr.write(f"report written to {page}\n")
+    runs = recording_runs(args.bags)
+    maps: dict[str, tuple[Any, str]] = {}  # the map per disk, computed once
+    outputs = []
+    failed = False
+    t_all = time.perf_counter()
+    for run in runs:
+        fmap, source = _cached_replay_map(args, str(run[0]), maps)
+        t0 = time.perf_counter()
+        result = replay(run, fmap, map_source=source)
+        wall = time.perf_counter() - t0
+        failed = failed or bool(result.errors)
+        if args.report:
+            folder = Path(args.report)
+            if len(runs) > 1:  # one report per bag, each in its own folder
+                folder = folder / _report_name(run[0], [r[0] for r in runs])
+            try:
+                page = write_report(result, fmap, folder)
+            except OSError as exc:
+                raise UsageError(
+                    f"--report {args.report}: cannot write the report ({exc.strerror or exc})"
+                ) from None
+            sys.stderr.write(f"report written to {page}\n")
+        if args.json:
+            d = result.to_dict()
+            d["replay_wall_s"] = wall
+            outputs.append(d)
+        else:
+            if len(runs) > 1:
+                sys.stdout.write(f"{', '.join(str(p) for p in run)}:\n")
+            _print_replay(result, wall, source)
     if args.json:
-        d = result.to_dict()
-        d["replay_wall_s"] = wall
-        json.dump(d, sys.stdout, indent=1)
+        # one run: its result at the top level (as before); several: one per run under "bags"
+        doc: dict[str, Any] = outputs[0] if len(outputs) == 1 else {"bags": outputs}
+        if len(outputs) > 1:
+            doc["replay_wall_s"] = time.perf_counter() - t_all
+        json.dump(doc, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    return 1 if failed else 0
+
+
+def _cached_replay_map(
+    args: argparse.Namespace, bag: str, maps: dict[str, tuple[Any, str]]
+) -> tuple[Any, str]:
+    """``replay_map`` computed once per disk (several bags of one saw share their map)."""
+    from .bag import PROJECT_METADATA, read_metadata
+
+    key = ""  # the recorded disk model (each one checked against --map, or mapped once)
+    if not args.disk:
+        try:
+            key = (
+                read_metadata(bag, on_damage="report")
+                .get(PROJECT_METADATA, {})
+                .get("disk_model", "")
+            )
+        except DiskFlutterError:
+            key = ""
+    if key not in maps:
+        maps[key] = replay_map(args, bag)
+    return maps[key]
+
+
+def _report_name(first: Any, firsts: list[Any]) -> str:
+    """A run's report folder: its bag's name, with its place if two bags share a name."""
+    names = [p.stem if p.suffix == ".mcap" else p.name for p in firsts]
+    i = firsts.index(first)
+    return names[i] if names.count(names[i]) == 1 else f"{i + 1:02d}_{names[i]}"
+
+
+def _print_replay(result: Any, wall: float, source: str) -> None:
+    speed = result.duration_s / max(wall, 1e-9)
+    sys.stdout.write(
+        f"replayed {result.duration_s:.1f} s of bag time in {wall:.2f} s ({speed:.0f}x)"
+        f" on the map of the {source}\n"
+    )
+    for e in result.events:
+        rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:8.1f} rpm"
+        sys.stdout.write(f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {e['message']}\n")
+    for z in result.zones_entered:
+        sys.stdout.write(
+            f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
+            f"(worst state {z['max_state']})\n"
+        )
+    for err in result.errors:
+        sys.stdout.write(f"  error: {err}\n")
+    for topic, n in sorted(result.message_counts.items()):
+        sys.stdout.write(f"  {topic}: {n['analysed']} of {n['present']} messages analysed\n")
+
+
+def cmd_fleet(args: argparse.Namespace) -> int:
+    from .fleet.discover import find_bags
+    from .fleet.driver import require_dask
+
+    find_bags(args.paths)  # a path that names nothing is an error before anything starts
+    require_dask("fleet")
+    from .fleet.driver import run_fleet
+    from .fleet.report import fleet_document, write_fleet_report
+    from .fleet.trend import saw_trends
+
+    def on_cluster(address: str, workers: int, dashboard: str) -> None:
+        board = dashboard or "disabled"
+        if dashboard and importlib.util.find_spec("bokeh") is None:
+            board += " (its pages need bokeh: pip install bokeh)"
+        sys.stderr.write(f"fleet: scheduler {address}, {workers} workers, dashboard {board}\n")
+
+    bar = ProgressBar(sys.stderr, sys.stderr.isatty(), "bags")
+    run = run_fleet(
+        args.paths,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        map_file=args.map,
+        disk_file=args.disk,
+        shift_hours=args.shift_hours,
+        progress=bar,
+        on_cluster=on_cluster,
+    )
+    saws = saw_trends(run.results, args.reference_rpm, args.drift_percent / 100.0)
+    page = write_fleet_report(args.out, run.scheduler, run.workers, run.results, saws)
+    damaged = [r for r in run.results if r["errors"]]
+    if args.json:
+        json.dump(fleet_document(run.scheduler, run.workers, run.results, saws), sys.stdout)
         sys.stdout.write("\n")
     else:
-        speed = result.duration_s / max(wall, 1e-9)
         sys.stdout.write(
-            f"replayed {result.duration_s:.1f} s of bag time in {wall:.2f} s ({speed:.0f}x)"
-            f" on the map of the {source}\n"
+            f"{len(run.results)} bags ({run.reused} kept from {args.out}), {len(saws)} saws, "
+            f"{len(damaged)} with errors; report {page}\n"
         )
-        for e in result.events:
-            rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:8.1f} rpm"
-            sys.stdout.write(f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {e['message']}\n")
-        for z in result.zones_entered:
-            sys.stdout.write(
-                f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
-                f"(worst state {z['max_state']})\n"
-            )
-        for err in result.errors:
-            sys.stdout.write(f"  error: {err}\n")
-        for topic, n in sorted(result.message_counts.items()):
-            sys.stdout.write(f"  {topic}: {n['analysed']} of {n['present']} messages analysed\n")
-    return 1 if result.errors else 0
+        for saw, t in saws.items():
+            change = t["frequency_change"]
+            if change is None:
+                text = f"{len(t['points'])} measured at the reference speed: no trend"
+            else:
+                verdict = "DRIFTING (maintenance: saw filer)" if t["drifting"] else "steady"
+                text = f"frequency {100 * change:+.2f} %: {verdict}"
+            sys.stdout.write(f"  {saw}: {len(t['bags'])} bags, {text}\n")
+        for r in damaged:
+            sys.stdout.write(f"  error: {r['errors'][0]}\n")
+    return 1 if damaged else 0
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -888,6 +992,47 @@ def build_parser() -> argparse.ArgumentParser:
         help="republish pace (x real time, > 0)",
     )
     p.set_defaults(func=cmd_replay, takes_ros_args=True)
+
+    p = sub.add_parser(
+        "fleet",
+        help="analyse a mill's bags (every saw, every shift) on Dask distributed",
+        description="Finds the bags (recursively), groups them by saw and shift, replays each "
+        "through the same Monitor on Dask workers and writes the fleet report (index.html, "
+        "fleet.json, fleet.csv) into --out. Needs disk_flutter_ros[fleet].",
+    )
+    p.add_argument("paths", nargs="+", metavar="DIR_OR_GLOB")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="an existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_count,
+        metavar="N",
+        help="worker processes of the local cluster (default: one per CPU); with "
+        "--scheduler: wait for N workers",
+    )
+    p.add_argument("--out", default="out/fleet", metavar="DIR", help="report and results")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--map", metavar="MAP_JSON", help="one flutter map for every bag")
+    g.add_argument("--disk", metavar="FILE", help="disk file for bags without a disk model")
+    p.add_argument("--shift-hours", type=float, default=8.0, metavar="H", help="shift length (h)")
+    p.add_argument(
+        "--reference-rpm",
+        type=float,
+        metavar="R",
+        help="speed of the frequency trend (default: each saw's most measured speed)",
+    )
+    p.add_argument(
+        "--drift-percent",
+        type=float,
+        default=1.0,
+        metavar="P",
+        help="frequency change that flags a drifting saw (%%, default %(default)s)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_fleet)
 
     p = sub.add_parser(
         "demo",
