@@ -9,7 +9,7 @@ import time
 from collections.abc import Sequence
 from typing import Any, TextIO
 
-from .errors import DiskFlutterError
+from .errors import DiskFlutterError, printable
 from .vocabulary import SCENARIO_NAMES
 
 
@@ -78,7 +78,11 @@ def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> 
         guides=tuple(parse_guide(g) for g in (args.guide or [])),
         max_speed_rpm=max_speed_rpm,
     )
-    return DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
+    from .mapcost import check_map_cost
+
+    model = DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
+    check_map_cost(model)
+    return model
 
 
 def _summary(fmap: Any, out: TextIO, seconds: float) -> None:
@@ -277,23 +281,60 @@ def cmd_sim(args: argparse.Namespace) -> int:
 def replay_map(args: argparse.Namespace, bag: str) -> tuple[Any, str]:
     """The map for a replay: --map, --disk, the disk model in the bag, else the default."""
     from .bag import PROJECT_METADATA, read_metadata
+    from .mapcost import check_map_cost
     from .solver.analysis import compute_map
     from .solver.diskfile import load_disk
     from .solver.flutter_map import FlutterMap
-    from .solver.model import DiskModel
 
     if args.map:
         return FlutterMap.load(args.map), f"map file {args.map}"
     if args.disk:
-        return compute_map(load_disk(args.disk)), f"disk file {args.disk}"
+        model = load_disk(args.disk)
+        check_map_cost(model)
+        return compute_map(model), f"disk file {args.disk}"
     try:
         record = read_metadata(bag).get(PROJECT_METADATA, {})
     except DiskFlutterError:
         record = {}
     if "disk_model" in record:
-        model = DiskModel.from_dict(json.loads(record["disk_model"]))
+        model = bag_disk_model(bag, record["disk_model"])
         return compute_map(model), "disk model recorded in the bag"
     return compute_map(load_disk()), "embedded default disk"
+
+
+#: Longest ``disk_model`` metadata text a replay parses (the default disk's is about 1 KB).
+MAX_DISK_MODEL_TEXT = 1 << 20
+
+
+def bag_disk_model(bag: str, text: str) -> Any:
+    """The disk model a bag's metadata records, validated and bounded: bad or deeply nested
+    JSON, a model that does not validate, or one whose map would take long (more than
+    mapcost.MAX_BAG_MODES modes) is refused with one line naming the bag and asking for
+    --map or --disk (a bag is a file: it does not get to order an hour of computing)."""
+    from .errors import MapError
+    from .mapcost import MAX_BAG_MODES, check_map_cost
+    from .solver.model import DiskModel
+
+    hint = "give --map MAP_JSON or --disk FILE"
+    where = f"{printable(bag)}: metadata disk_model"
+    if len(text) > MAX_DISK_MODEL_TEXT:
+        raise MapError(
+            f"{where} is {len(text)} characters long (at most {MAX_DISK_MODEL_TEXT}): {hint}"
+        )
+    try:
+        data = json.loads(text)
+    except RecursionError:
+        raise MapError(f"{where} is JSON nested too deeply: {hint}") from None
+    except ValueError as exc:
+        raise MapError(f"{where} is not valid JSON ({exc}): {hint}") from None
+    try:
+        model = DiskModel.from_dict(data)
+        check_map_cost(model, MAX_BAG_MODES, "a bag's disk model gets ")
+    except DiskFlutterError as exc:
+        raise MapError(f"{where}: {exc}: {hint}") from None
+    except (TypeError, KeyError, AttributeError, ValueError, RecursionError) as exc:
+        raise MapError(f"{where} is not a disk model ({type(exc).__name__}): {hint}") from None
+    return model
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -322,22 +363,28 @@ def cmd_replay(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         speed = result.duration_s / max(wall, 1e-9)
+        # Names and messages come from the bag (topic names, probe ids, metadata): control
+        # characters are printed as escapes, never raw.
         sys.stdout.write(
             f"replayed {result.duration_s:.1f} s of bag time in {wall:.2f} s ({speed:.0f}x)"
-            f" on the map of the {source}\n"
+            f" on the map of the {printable(source)}\n"
         )
         for e in result.events:
             rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:8.1f} rpm"
-            sys.stdout.write(f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {e['message']}\n")
+            sys.stdout.write(
+                f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {printable(e['message'])}\n"
+            )
         for z in result.zones_entered:
             sys.stdout.write(
                 f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
                 f"(worst state {z['max_state']})\n"
             )
         for err in result.errors:
-            sys.stdout.write(f"  error: {err}\n")
+            sys.stdout.write(f"  error: {printable(err)}\n")
         for topic, n in sorted(result.message_counts.items()):
-            sys.stdout.write(f"  {topic}: {n['analysed']} of {n['present']} messages analysed\n")
+            sys.stdout.write(
+                f"  {printable(topic)}: {n['analysed']} of {n['present']} messages analysed\n"
+            )
     return 1 if result.errors else 0
 
 
@@ -497,7 +544,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except DiskFlutterError as exc:
-        sys.stderr.write(f"disk-flutter {args.command}: error: {exc}\n")
+        sys.stderr.write(f"disk-flutter {args.command}: error: {printable(str(exc))}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")

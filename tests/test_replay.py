@@ -243,7 +243,8 @@ def test_the_collected_findings_stay_bounded_on_a_long_bag():
     collector.finish((n - 1) * 100_000_000)
     keys = {"bags", "map_source", "duration_s", "events", "zones_entered", "lockins"}
     keys |= {"recommendations", "frequencies", "message_counts", "errors"}
-    assert set(result.to_dict()) == keys  # the JSON contract is unchanged
+    keys |= {"gaps"}  # issue 18: an extension (gaps in the log times), nothing renamed
+    assert set(result.to_dict()) == keys  # the JSON contract is kept
     # every state change is an event, at its own time
     want = [(k / 10, s) for k, s in sorted(changes.items())]
     want = [w for i, w in enumerate(want) if i == 0 or w[1] != want[i - 1][1]]

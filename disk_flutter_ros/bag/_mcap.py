@@ -191,8 +191,20 @@ def parse_chunk_head(b: memoryview | bytes) -> ChunkHead:
     return ChunkHead(start, end, usize, crc, compression, pos, n)
 
 
+#: Largest chunk (uncompressed records, and the chunk record itself) the reader takes:
+#: writers close a chunk at 1-4 MiB (rosbag2, mcap, ours: 1 MiB), and a chunk holding one
+#: big message is as large as it. A bigger declared size is refused as damage before any
+#: byte is decompressed, so a decompression bomb costs at most this much memory.
+MAX_CHUNK_BYTES = 256 * 1024 * 1024
+#: Output is produced in pieces of at most this size (a lying header cannot make one
+#: allocation larger than the declared size plus this).
+_PIECE = 8 * 1024 * 1024
+
+
 class Decompressor:
-    """Chunk decompression (zstd, lz4, none) with the CRC check."""
+    """Chunk decompression (zstd, lz4, none) with the CRC check, bounded: never more than
+    the chunk's declared uncompressed size (itself at most ``MAX_CHUNK_BYTES``) plus one
+    byte is produced, whatever the compressed data would expand to."""
 
     def __init__(self) -> None:
         self._zstd: Any = _zstd.ZstdDecompressor() if _zstd is not None else None
@@ -204,6 +216,14 @@ class Decompressor:
         decompress or fail the CRC) or UnsupportedCompressionError (an unknown compression
         name, or its module missing), naming the file and the chunk's offset."""
         comp = head.compression
+        usize = head.uncompressed_size
+        if usize > MAX_CHUNK_BYTES:
+            raise CorruptChunkError(
+                f"chunk declares {usize} bytes uncompressed, more than this reader takes "
+                f"({MAX_CHUNK_BYTES} bytes): not decompressed",
+                path,
+                offset,
+            )
         try:
             if comp == "":
                 out = bytes(data)
@@ -212,13 +232,13 @@ class Decompressor:
                     raise UnsupportedCompressionError(
                         "chunk is zstd-compressed: install zstandard", path, offset
                     )
-                out = self._zstd.decompress(data, max_output_size=head.uncompressed_size)
+                out = self._zstd_bounded(data, usize)
             elif comp == "lz4":
                 if _lz4 is None:
                     raise UnsupportedCompressionError(
                         "chunk is lz4-compressed: install lz4", path, offset
                     )
-                out = _lz4.decompress(bytes(data))
+                out = _lz4_bounded(data, usize)
             else:
                 raise UnsupportedCompressionError(
                     f"unknown chunk compression {comp!r} (expected zstd, lz4 or none)",
@@ -231,11 +251,10 @@ class Decompressor:
             raise CorruptChunkError(
                 f"chunk ({comp}) does not decompress: {exc}", path, offset
             ) from exc
-        if len(out) != head.uncompressed_size:
+        if len(out) != usize:
+            got = f"more than {usize}" if len(out) > usize else str(len(out))
             raise CorruptChunkError(
-                f"chunk decompresses to {len(out)} bytes, its header says {head.uncompressed_size}",
-                path,
-                offset,
+                f"chunk decompresses to {got} bytes, its header says {usize}", path, offset
             )
         if validate_crc and head.crc != 0:
             crc = zlib.crc32(out)
@@ -246,6 +265,30 @@ class Decompressor:
                     offset,
                 )
         return out
+
+    def _zstd_bounded(self, data: bytes | memoryview, usize: int) -> bytes:
+        """At most ``usize + 1`` bytes of a zstd stream (streaming: the frame's own content
+        size, which may lie, is never used to allocate)."""
+        pieces: list[bytes] = []
+        total = 0
+        with self._zstd.stream_reader(data, read_across_frames=True) as r:
+            while total <= usize:
+                piece = r.read(min(usize + 1 - total, _PIECE))
+                if not piece:
+                    break
+                pieces.append(piece)
+                total += len(piece)
+        return pieces[0] if len(pieces) == 1 else b"".join(pieces)
+
+
+def _lz4_bounded(data: bytes | memoryview, usize: int) -> bytes:
+    """At most ``usize + 1`` bytes of an lz4 frame (the frame's content size is not used)."""
+    assert _lz4 is not None
+    d = _lz4.LZ4FrameDecompressor()
+    out = d.decompress(bytes(data), max_length=usize + 1)
+    if len(out) <= usize and not d.eof:
+        raise ValueError("the lz4 frame ends early")
+    return out
 
 
 def format_error(path: str, offset: int, what: str, exc: Exception) -> BagFormatError:

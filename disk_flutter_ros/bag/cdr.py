@@ -31,7 +31,7 @@ from typing import Any, SupportsIndex
 
 import numpy as np
 
-from .errors import SerializationError, UnknownSchemaError
+from .errors import SchemaParseError, SerializationError, UnknownSchemaError
 from .msgdef import PRIMITIVES, FieldType, MsgSpec, full_name
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
@@ -44,6 +44,10 @@ _DTYPES: dict[str, np.dtype[Any]] = {
 }
 _INT_KINDS = "iu"
 _ZEROS = tuple(bytes(k) for k in range(8))
+
+#: Deepest nesting of message types a schema may use (ROS 2's own types nest a few levels;
+#: a bag's schema is a file: a deeper one is refused rather than decoded by recursion).
+MAX_NESTING = 64
 
 Decoder = Callable[[memoryview, int], tuple[Any, int]]
 Encoder = Callable[[bytearray, Any], None]
@@ -127,6 +131,9 @@ class Codec:
     def __init__(self, type_name: str, specs: Mapping[str, MsgSpec]) -> None:
         self.type_name = full_name(type_name)
         self._specs = specs
+        #: Fewest bytes each reachable type takes on the wire (no padding counted): a bound
+        #: an array's element count must fit in the bytes left before it is decoded.
+        self._min_size = _check_graph(self.type_name, specs)
         self._classes: dict[str, type[Message]] = {}
         self._dec: dict[str, Decoder] = {}
         self._enc: dict[str, Encoder] = {}
@@ -145,7 +152,7 @@ class Codec:
             raise SerializationError(f"{self.type_name}: {kind} is not supported (CDR_LE only)")
         try:
             msg, _ = self._decode_root(view[4:], 0)
-        except (struct.error, IndexError, ValueError, UnicodeDecodeError) as exc:
+        except (struct.error, IndexError, ValueError, UnicodeDecodeError, RecursionError) as exc:
             if isinstance(exc, SerializationError):
                 raise
             raise SerializationError(
@@ -177,6 +184,13 @@ class Codec:
                 f"no definition of {name} (needed by {self.type_name})"
             ) from None
 
+    def _elem_min_size(self, t: FieldType) -> int:
+        if t.is_message:
+            return self._min_size[t.base]
+        if t.is_string:
+            return 4
+        return PRIMITIVES[t.base][1]
+
     def _class(self, name: str) -> type[Message]:
         cls = self._classes.get(name)
         if cls is None:
@@ -198,6 +212,8 @@ class Codec:
         if not ops:
 
             def dec_empty(buf: memoryview, pos: int) -> tuple[Any, int]:
+                if pos >= len(buf):
+                    raise SerializationError(f"{name}: empty structure past the end of the data")
                 return cls(), pos + 1  # uint8 structure_needs_at_least_one_member
 
             self._dec[name] = dec_empty
@@ -245,16 +261,22 @@ class Codec:
 
             return dec_prim_array
         one = self._scalar_decoder(elem)
+        least = self._elem_min_size(elem)
 
         def dec_array(buf: memoryview, pos: int) -> tuple[Any, int]:
             if fixed is None:
                 pos = (pos + 3) & ~3
                 (n,) = _unpack_u32(buf, pos)
                 pos += 4
-                if n > len(buf):
-                    raise SerializationError(f"{owner}.{fname}: bad sequence length {n}")
             else:
                 n = fixed
+            if n * least > len(buf) - pos:
+                # every element takes at least `least` bytes: the work a schema can ask for
+                # is bounded by the message's size, not by the count it declares
+                raise SerializationError(
+                    f"{owner}.{fname}: {n} elements of at least {least} bytes overrun the "
+                    f"{len(buf)}-byte message"
+                )
             out = []
             for _ in range(n):
                 v, pos = one(buf, pos)
@@ -437,6 +459,61 @@ class Codec:
                 raise SerializationError(f"{where}: {value!r} does not fit a {base}") from exc
 
         return enc_prim
+
+
+def _check_graph(root: str, specs: Mapping[str, MsgSpec]) -> dict[str, int]:
+    """Refuse a type graph that cannot be decoded in bounded work: a type that contains
+    itself (directly or through others: it has no finite encoding in ROS 2) or nesting deeper
+    than ``MAX_NESTING``. Returns the fewest bytes each reachable type takes (no padding;
+    an empty structure takes its 1 placeholder byte). Iterative: no recursion on file data.
+    """
+
+    def deps(name: str) -> list[FieldType]:
+        spec = specs.get(name)
+        if spec is None:
+            raise UnknownSchemaError(f"no definition of {name} (needed by {root})")
+        return [f.type for f in spec.fields if f.type.is_message]
+
+    sizes: dict[str, int] = {}
+    on_path: set[str] = set()
+    stack: list[tuple[str, int]] = [(root, 0)]
+    while stack:
+        name, state = stack.pop()
+        if state == 0:
+            if name in sizes:
+                continue
+            if name in on_path:
+                raise SchemaParseError(f"{root}: type {name} contains itself (recursive schema)")
+            if len(on_path) >= MAX_NESTING:
+                raise SchemaParseError(f"{root}: types nested more than {MAX_NESTING} levels deep")
+            on_path.add(name)
+            stack.append((name, 1))
+            for t in deps(name):
+                if t.base in on_path:
+                    raise SchemaParseError(
+                        f"{root}: type {t.base} contains itself (recursive schema)"
+                    )
+                if t.base not in sizes:
+                    stack.append((t.base, 0))
+            continue
+        on_path.discard(name)
+        total = 0
+        for f in specs[name].fields:
+            t = f.type
+            if t.is_message:
+                one = sizes[t.base]
+            elif t.is_string:
+                one = 4
+            else:
+                one = PRIMITIVES[t.base][1]
+            if t.array is None:
+                total += one
+            elif t.array >= 0:
+                total += t.array * one
+            else:
+                total += 4
+        sizes[name] = max(total, 1)
+    return sizes
 
 
 def _to_array(where: str, value: Any, dt: np.dtype[Any], as_int: bool) -> np.ndarray:

@@ -21,6 +21,7 @@ the messages delivered per topic, ``summary()`` those present.
 
 from __future__ import annotations
 
+import bisect
 import os
 import re
 import struct
@@ -128,7 +129,20 @@ def bag_files(path: str | Path) -> list[Path]:
             return (m.group(1), int(m.group(2)), f.name) if m else (f.stem, -1, f.name)
 
         return sorted(files, key=key)
+    if p.exists():
+        # a FIFO, a socket, a device: reading one could block for ever or never end
+        raise BagFormatError(f"not a regular file or a directory ({_file_kind(p)}): not a bag", p)
     raise BagNotFoundError("no such bag file or directory", p)
+
+
+def _file_kind(p: Path) -> str:
+    if p.is_fifo():
+        return "a FIFO"
+    if p.is_socket():
+        return "a socket"
+    if p.is_char_device() or p.is_block_device():
+        return "a device"
+    return "not a regular file"
 
 
 @dataclass
@@ -144,6 +158,9 @@ class _FileState:
     profile: str = ""
     library: str = ""
     data_end: bool = False
+    #: Offsets of the chunk records, from the summary's chunk index (ascending; empty when
+    #: the file has no valid summary): where reading resumes after damage.
+    chunk_offsets: list[int] = field(default_factory=list)
 
 
 _Hit = tuple[mc.Channel, int, int, int, int, memoryview]  # channel, place, log, pub, seq, data
@@ -174,6 +191,8 @@ class BagReader:
         self._decompressor = mc.Decompressor()
         self._codecs: dict[tuple[str, bytes], Codec] = {}
         self._bad_channels: set[tuple[str, int]] = set()
+        self._chunk_bad = False
+        self._undefined: set[tuple[str, int]] = set()
 
     # -- public ----------------------------------------------------------------------------
     def messages(
@@ -297,6 +316,8 @@ class BagReader:
 
     # -- damage ----------------------------------------------------------------------------
     def _damage(self, err: BagError) -> None:
+        if isinstance(err, CorruptChunkError | UnsupportedCompressionError):
+            self._chunk_bad = True
         if self.on_damage == "raise":
             raise err
         self.damages.append(err)
@@ -343,6 +364,7 @@ class BagReader:
         channels: dict[int, mc.Channel] = {}
         index: list[tuple[int, int, str]] = []
         stats: mc.Statistics | None = None
+        chunk_offsets: list[int] = []
         mv = memoryview(body)
         pos = 0
         try:
@@ -359,6 +381,10 @@ class BagReader:
                     channels[c.id] = c
                 elif opcode == mc.STATISTICS:
                     stats = mc.parse_statistics(rec)
+                elif opcode == mc.CHUNK_INDEX:
+                    (chunk_at,) = struct.unpack_from("<Q", rec, 16)
+                    if 8 <= chunk_at < summary_start:
+                        chunk_offsets.append(chunk_at)
                 elif opcode == mc.METADATA_INDEX:
                     off, ln = struct.unpack_from("<QQ", rec, 0)
                     name, _ = mc.read_str(rec, 16)
@@ -370,6 +396,7 @@ class BagReader:
         st.channels.update(channels)
         st.statistics = stats
         st.metadata_index = index
+        st.chunk_offsets = sorted(set(chunk_offsets))
         st.has_footer = True
         st.indexed = bool(channels)
 
@@ -442,16 +469,48 @@ class BagReader:
                 opcode, length = mc.RECORD_HEAD.unpack(head)
                 rec_end = pos + 9 + length
                 what = mc.NAMES.get(opcode, f"opcode {opcode:#04x}")
-                if rec_end > size:
+                bad = ""
+                if opcode == 0:
+                    bad = "invalid record opcode 0x00 (a zeroed or damaged region)"
+                elif rec_end > size:
+                    bad = (
+                        f"{what} record declares {length} bytes, past the end of the file "
+                        f"({size} bytes)"
+                    )
+                elif opcode == mc.CHUNK and length > mc.MAX_CHUNK_BYTES + 4096:
+                    bad = (
+                        f"chunk record of {length} bytes, more than this reader takes "
+                        f"({mc.MAX_CHUNK_BYTES} bytes)"
+                    )
+                if bad:
+                    nxt = self._resume(st, f, pos, size)
+                    if nxt is None:
+                        if rec_end > size and opcode != 0 and not st.has_footer:
+                            # nothing readable after it: the file was cut inside this record
+                            self._damage(
+                                TruncatedBagError(
+                                    f"file ends inside a {what} record ({length} bytes from "
+                                    f"byte {pos}, file has {size} bytes)",
+                                    path,
+                                    pos,
+                                )
+                            )
+                        else:
+                            self._damage(
+                                BagFormatError(f"{bad}; no intact chunk after it", path, pos)
+                            )
+                        return
                     self._damage(
-                        TruncatedBagError(
-                            f"file ends inside a {what} record ({length} bytes from byte {pos}, "
-                            f"file has {size} bytes)",
+                        BagFormatError(
+                            f"{bad}: bytes {pos} to {nxt} skipped, reading resumes at the "
+                            f"chunk at byte {nxt}",
                             path,
                             pos,
                         )
                     )
-                    return
+                    f.seek(nxt)
+                    pos = nxt
+                    continue
                 if opcode == mc.DATA_END:
                     st.data_end = True
                     return
@@ -463,7 +522,15 @@ class BagReader:
                     continue
                 body = memoryview(f.read(length))
                 if opcode == mc.CHUNK:
+                    self._chunk_bad = False
                     yield from self._chunk(st, body, pos, topics, start, end)
+                    if self._chunk_bad and st.chunk_offsets:
+                        # the chunk's own framing may be what is damaged: go on at the next
+                        # chunk the summary's index knows (the records between are indexes)
+                        nxt = self._next_chunk(st, pos)
+                        if nxt is not None and nxt != rec_end:
+                            rec_end = nxt
+                            f.seek(rec_end)
                 elif opcode == mc.MESSAGE:
                     if chunks:
                         hit = self._message(st, body, pos, topics, start, end)
@@ -475,6 +542,66 @@ class BagReader:
                     except (struct.error, ValueError, UnicodeDecodeError) as exc:
                         self._damage(BagFormatError(f"malformed {what} record: {exc}", path, pos))
                 pos = rec_end
+
+    @staticmethod
+    def _next_chunk(st: _FileState, pos: int) -> int | None:
+        """The offset of the first chunk of the summary's index after byte ``pos``."""
+        i = bisect.bisect_right(st.chunk_offsets, pos)
+        return st.chunk_offsets[i] if i < len(st.chunk_offsets) else None
+
+    def _resume(self, st: _FileState, f: BinaryIO, pos: int, size: int) -> int | None:
+        """Where reading goes on after damage at byte ``pos``: the next chunk of the
+        summary's chunk index, or (no summary) the next place past ``pos`` that holds a
+        whole, intact chunk record (found by a scan for the chunk opcode, each candidate
+        checked: a plausible header, the lengths adding up, and its records decompressing
+        to the declared size with the declared CRC). None: nothing readable after it."""
+        if st.chunk_offsets:
+            nxt = self._next_chunk(st, pos)
+            return nxt if nxt is not None and nxt < size else None
+        block = 1 << 20
+        at = pos + 1
+        while at < size:
+            f.seek(at)
+            buf = f.read(block)
+            if not buf:
+                break
+            i = buf.find(b"\x06")
+            while i >= 0:
+                cand = at + i
+                if self._intact_chunk_at(st, f, cand, size):
+                    return cand
+                i = buf.find(b"\x06", i + 1)
+            at += len(buf)
+        return None
+
+    def _intact_chunk_at(self, st: _FileState, f: BinaryIO, at: int, size: int) -> bool:
+        f.seek(at)
+        head = f.read(9 + mc.CHUNK_HEAD.size + 4 + 8 + 8)
+        if len(head) < 9 + mc.CHUNK_HEAD.size + 4:
+            return False
+        opcode, length = mc.RECORD_HEAD.unpack_from(head, 0)
+        if opcode != mc.CHUNK or at + 9 + length > size or length > mc.MAX_CHUNK_BYTES + 4096:
+            return False
+        try:
+            ch = mc.parse_chunk_head(memoryview(head)[9:])
+        except (struct.error, ValueError, UnicodeDecodeError):
+            return False
+        if (
+            ch.compression not in ("", "zstd", "lz4")
+            or ch.crc == 0
+            or ch.records_offset + ch.records_length != length
+            or ch.start > ch.end
+        ):
+            return False
+        f.seek(at + 9)
+        body = f.read(length)
+        try:
+            self._decompressor.chunk_records(
+                str(st.path), at, ch, memoryview(body)[ch.records_offset :], True
+            )
+        except BagError:
+            return False
+        return True
 
     @staticmethod
     def _record(st: _FileState, opcode: int, body: memoryview) -> None:
@@ -572,6 +699,13 @@ class BagReader:
                 )
                 return
             opcode, length = unpack_head(mv, p)
+            if opcode == 0:
+                self._damage(
+                    CorruptChunkError(
+                        f"invalid record opcode 0x00 at chunk byte {p} (zeroed data)", path, place
+                    )
+                )
+                return
             q = p + 9
             e = q + length
             if e > n:
@@ -593,11 +727,16 @@ class BagReader:
                     continue
                 ch = channels.get(cid)
                 if ch is None:
-                    self._damage(
-                        CorruptChunkError(
-                            f"message on channel {cid}, which is not defined", path, place
+                    if (path, cid) not in self._undefined:  # once per channel, not per message
+                        self._undefined.add((path, cid))
+                        self._damage(
+                            CorruptChunkError(
+                                f"message on channel {cid}, which is not defined (its "
+                                "definition may be in a damaged part): messages of it skipped",
+                                path,
+                                place,
+                            )
                         )
-                    )
                     continue
                 if topics is not None and ch.topic not in topics:
                     continue

@@ -41,7 +41,10 @@ def _um(x_m: float) -> str:
 
 
 def _rpm(x: float) -> str:
-    return f"{x:.0f} rpm" if math.isfinite(x) else "unknown speed"
+    if not math.isfinite(x):
+        return "unknown speed"
+    text = f"{x:.0f}"
+    return "0 rpm" if text == "-0" else f"{text} rpm"  # -0.0 (or -0.3) is at rest, not "-0"
 
 
 def action(rec: Recommendation) -> str:

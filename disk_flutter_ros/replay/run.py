@@ -2,7 +2,17 @@
 
 Messages are fed in bag (log) time order: speed samples and probe frames with their
 header stamps, exactly as the node does, and ``Monitor.update(t)`` is called every
-``update_period_s`` of bag time. The result is plain data: the state timeline, zones
+``update_period_s`` of bag time. Updates follow the data, not empty time: across a gap in
+the log times the updates go on for ``gap_horizon_s`` (long enough for every timeout and
+hold of the Monitor to play out), then jump to the grid point just before the next message
+(a one-day gap, or a first log time of 0, costs a few hundred updates, not millions); each
+such gap is listed in ``gaps``.
+
+A topic whose messages lack the fields (or their types) the monitor reads (a ``probes``
+topic of another type, a ``sample_rate_hz`` of type string, no header) is not analysed:
+one error names the topic and what is missing. A bag whose footer statistics disagree with
+the messages it holds (and is otherwise undamaged) gets an error saying so, and the counts
+read are reported as present. The result is plain data: the state timeline, zones
 entered, lock-ins, recommendations, measured vs predicted frequencies, and the message
 counts analysed vs present (a damaged bag is analysed up to the damage).
 
@@ -15,6 +25,7 @@ kept.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -88,6 +99,8 @@ class ReplayResult:
     timeline: Timeline = field(default_factory=Timeline)
     spectrogram: Spectrogram = field(default_factory=Spectrogram)
     ground_truth: dict[str, Any] | None = None
+    #: Gaps in the log times longer than the gap horizon: {"t_s", "duration_s"} (bag time).
+    gaps: list[dict[str, float]] = field(default_factory=list)
 
     def state_sequence(self) -> list[str]:
         return [e["state"] for e in self.events]
@@ -104,6 +117,7 @@ class ReplayResult:
             "frequencies": self.frequencies,
             "message_counts": self.message_counts,
             "errors": self.errors,
+            "gaps": self.gaps,
         }
 
 
@@ -117,7 +131,7 @@ class _Collector:
     def __init__(self, result: ReplayResult, t0_ns: int, fmap: FlutterMap) -> None:
         self.r, self.t0, self.fmap = result, t0_ns, fmap
         self.last_state: str | None = None
-        self.last_rec: tuple[float, int, bool] | None = None
+        self.last_rec: tuple[float | None, int, bool] | None = None
         self.zone_open: dict[str, Any] | None = None
         self.locked = False
         self.last_spectrum_end: int | None = None
@@ -157,7 +171,9 @@ class _Collector:
             )
             self.last_state = a.state.value
         rec = a.recommendation
-        key = (round(rec.recommended_rpm, 1), rec.direction, rec.stop_recommended)
+        # NaN (speed unknown) never equals itself: it is keyed as None so it de-duplicates
+        rpm_key = round(rec.recommended_rpm, 1) if math.isfinite(rec.recommended_rpm) else None
+        key = (rpm_key, rec.direction, rec.stop_recommended)
         if key != self.last_rec:
             r.recommendations.append(
                 {
@@ -272,6 +288,57 @@ def _stamp(msg: Any) -> int:
     return int(st.sec) * NS + int(st.nanosec)
 
 
+#: Fewest seconds of bag time the updates go on across a gap in the log times.
+GAP_HORIZON_MIN_S = 30.0
+
+
+def gap_horizon_s(config: MonitorConfig) -> float:
+    """How long updates go on across a gap in the data: twice the longest time setting of
+    the Monitor (window, timeouts, holds, dwell) plus 10 s, at least GAP_HORIZON_MIN_S.
+    After that the Monitor's state no longer changes without new data (STALE)."""
+    longest = max(
+        (
+            float(getattr(config, f.name))
+            for f in dataclasses.fields(config)
+            if f.name.endswith("_s") and isinstance(getattr(config, f.name), float)
+        ),
+        default=0.0,
+    )
+    return max(GAP_HORIZON_MIN_S, 2.0 * longest + 10.0)
+
+
+def _shape_problem(kind: str, msg: Any) -> str | None:
+    """Why a message of an input topic cannot be fed to the Monitor (a field missing or of
+    another type), or None. Checked once per message class: the types follow the schema."""
+
+    def number(v: Any) -> bool:
+        return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+
+    def stamp_problem() -> str | None:
+        st = getattr(getattr(msg, "header", None), "stamp", None)
+        sec, nsec = getattr(st, "sec", None), getattr(st, "nanosec", None)
+        if not (isinstance(sec, int) and isinstance(nsec, int)):
+            return "no header.stamp with integer sec and nanosec"
+        return None
+
+    if kind == SPEED_RPM_TOPIC:
+        return None if number(getattr(msg, "data", None)) else "no numeric field data"
+    problem = stamp_problem()
+    if problem is not None:
+        return problem
+    if kind == SPEED_TOPIC:
+        return None if number(getattr(msg, "speed_rpm", None)) else "no numeric field speed_rpm"
+    if not isinstance(getattr(msg, "probe_id", None), str):
+        return "no string field probe_id"
+    for name in ("sample_rate_hz", "radius_m", "angle_rad"):
+        if not number(getattr(msg, name, None)):
+            return f"no numeric field {name}"
+    samples = getattr(msg, "samples_m", None)
+    if not (isinstance(samples, np.ndarray) and samples.ndim == 1 and samples.dtype.kind in "fiu"):
+        return "no numeric array field samples_m"
+    return None
+
+
 def replay(
     bags: Sequence[str | Path],
     fmap: FlutterMap,
@@ -283,9 +350,11 @@ def replay(
     monitor = Monitor(fmap, config)
     result = ReplayResult(bags=[str(b) for b in bags], map_source=map_source)
     period = round(update_period_s * NS)
+    horizon = round(gap_horizon_s(monitor.config) * NS)
     collector: _Collector | None = None
     next_update: int | None = None
-    t_first = t_last = None
+    t_last = None
+    t_min = t_max = None
     for path in bags:
         reader = BagReader(path, on_damage="report")
         try:
@@ -294,22 +363,50 @@ def replay(
             result.errors.append(str(exc))
             present = {}
         kinds: dict[str, str] = {}  # topic -> its last name component
+        #: per message class of an input topic: None (usable) or why not
+        shapes: dict[tuple[str, type], str | None] = {}
+        refused: dict[str, int] = {}
+        refusal: dict[str, str] = {}
         on_frame, on_speed, update = monitor.on_probe_frame, monitor.on_speed, monitor.update
         try:
-            for topic, _type, log_ns, msg in reader.messages():
+            for topic, type_name, log_ns, msg in reader.messages():
                 if next_update is None:
-                    t_first = log_ns
+                    t_last = log_ns
                     collector = _Collector(result, log_ns, fmap)
                     next_update = log_ns + period
                 if log_ns >= next_update:
-                    assert collector is not None
+                    assert collector is not None and t_last is not None
                     while log_ns >= next_update:
+                        if next_update - t_last > horizon and log_ns - next_update >= period:
+                            # empty time: the state settled long ago; on to the next data
+                            skip = (log_ns - next_update) // period
+                            result.gaps.append(
+                                {
+                                    "t_s": collector.t(t_last),
+                                    "duration_s": (log_ns - t_last) / NS,
+                                }
+                            )
+                            next_update += skip * period
                         collector.add(update(next_update))
                         next_update += period
                 t_last = log_ns
+                if t_min is None or log_ns < t_min:
+                    t_min = log_ns
+                if t_max is None or log_ns > t_max:
+                    t_max = log_ns
                 name = kinds.get(topic)
                 if name is None:
                     name = kinds[topic] = topic.rsplit("/", 1)[-1]
+                if name not in _INPUTS:
+                    continue
+                key = (topic, type(msg))
+                if key not in shapes:
+                    shapes[key] = _shape_problem(name, msg)
+                    if shapes[key] is not None:
+                        refusal.setdefault(topic, f"type {type_name}: {shapes[key]}")
+                if shapes[key] is not None:
+                    refused[topic] = refused.get(topic, 0) + 1
+                    continue
                 if name == PROBE_TOPIC:
                     # The samples as decoded (float32): the monitor reads them as they are.
                     on_frame(
@@ -322,13 +419,33 @@ def replay(
                     )
                 elif name == SPEED_TOPIC:
                     on_speed(_stamp(msg), float(msg.speed_rpm))
-                elif name == SPEED_RPM_TOPIC:
+                else:
                     on_speed(log_ns, float(msg.data))
         except BagError as exc:  # raise-mode errors still end the analysis of this file cleanly
             result.errors.append(str(exc))
         result.errors += [str(d) for d in reader.damages]
-        result.errors += _missing_inputs(path, reader.counts)
-        for topic, n in reader.counts.items():
+        for topic, why in refusal.items():
+            result.errors.append(
+                f"{path}: topic {topic}: {why}: its {refused[topic]} messages are not "
+                "analysed (not the monitor's message type)"
+            )
+        analysed = {t: n - refused.get(t, 0) for t, n in reader.counts.items()}
+        result.errors += _missing_inputs(path, analysed)
+        if not reader.damages:
+            # an undamaged file read to its end holds exactly what was read: statistics
+            # that say otherwise are wrong, and are not reported as messages present
+            held = dict(reader.counts)
+            for topic, n in reader.undecodable.items():
+                held[topic] = held.get(topic, 0) + n
+            for topic in sorted(set(present) | set(held)):
+                if present.get(topic, 0) != held.get(topic, 0):
+                    result.errors.append(
+                        f"{path}: the footer statistics say {present.get(topic, 0)} messages "
+                        f"on topic {topic}, the file holds {held.get(topic, 0)}: statistics "
+                        "ignored"
+                    )
+            present = held
+        for topic, n in analysed.items():
             c = result.message_counts.setdefault(topic, {"present": 0, "analysed": 0})
             c["analysed"] += n
         for topic, n in present.items():
@@ -338,8 +455,13 @@ def replay(
         # One last update just after the final message, so its data is assessed.
         collector.add(monitor.update(max(next_update, t_last)))
         collector.finish(t_last)
-        result.duration_s = (t_last - (t_first if t_first is not None else t_last)) / NS
+        # the span of the log times (a bag written backwards has no negative duration)
+        if t_min is not None and t_max is not None:
+            result.duration_s = (t_max - t_min) / NS
     return result
+
+
+_INPUTS = frozenset({PROBE_TOPIC, SPEED_TOPIC, SPEED_RPM_TOPIC})
 
 
 def _missing_inputs(path: str | Path, counts: dict[str, int]) -> list[str]:

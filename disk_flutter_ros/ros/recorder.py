@@ -13,6 +13,11 @@ Messages are taken as serialized CDR (raw subscriptions: no deserialize/serializ
 trip) and written with ``BagWriter.write_raw``: log time = receive time on the node's clock
 (ROS time: sim time with ``use_sim_time``), publish time = the header stamp when the type
 starts with a std_msgs/Header (or a Time, as rosgraph_msgs/Clock), else the receive time.
+Log time 0 is never written: with ``use_sim_time`` the clock reads 0 until the first
+``/clock`` message, and a message received before it (the latched status of a node that
+started earlier) takes its header stamp as log time, or, without a stamp, waits (at most
+``MAX_PENDING`` of them) and is written at the first clock time (the wall clock if the
+clock never starts). A first log time of 0 made a replay walk 50 years of empty time.
 The chunk in progress is flushed every ``--flush-interval`` seconds, so a killed recorder
 loses at most that much. SIGINT / SIGTERM (or ``--duration``) finish the bag cleanly and
 print the message count per topic.
@@ -159,6 +164,9 @@ class Recorder(Node):
         ]
         self.received: dict[str, int] = {}
         self.errors = 0
+        #: Messages without a stamp received while the clock read 0 (sim time not started):
+        #: (topic, type, data), written at the first clock time.
+        self.pending: list[tuple[str, str, bytes]] = []
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self.discover, clock=steady)
         if flush_interval_s > 0:
@@ -209,8 +217,16 @@ class Recorder(Node):
                 sec, nsec = _STAMP.unpack_from(data, 4)
                 if sec >= 0 and nsec < _NS:
                     pub = sec * _NS + nsec
+            if now <= 0:
+                # the clock has not started (sim time before the first /clock)
+                if pub <= 0:
+                    self._hold(topic, type_name, data)
+                    return
+                now = pub
+            elif self.pending:
+                self.write_pending(now)
             try:
-                writer.write_raw(topic, type_name, data, max(now, 0), pub)
+                writer.write_raw(topic, type_name, data, now, pub)
             except BagError as exc:
                 self.errors += 1
                 self.get_logger().error(f"{topic}: message not recorded: {exc}")
@@ -218,6 +234,32 @@ class Recorder(Node):
             received[topic] = received.get(topic, 0) + 1
 
         return on_message
+
+    def _hold(self, topic: str, type_name: str, data: bytes) -> None:
+        if len(self.pending) >= MAX_PENDING:
+            self.errors += 1
+            self.get_logger().error(
+                f"{topic}: message not recorded: {MAX_PENDING} messages already wait for "
+                "the clock to start (use_sim_time without /clock?)"
+            )
+            return
+        self.pending.append((topic, type_name, bytes(data)))
+
+    def write_pending(self, log_time_ns: int) -> None:
+        """Write the messages that waited for the clock, at ``log_time_ns`` (> 0)."""
+        pending, self.pending = self.pending, []
+        for topic, type_name, data in pending:
+            try:
+                self.writer.write_raw(topic, type_name, data, log_time_ns, log_time_ns)
+            except BagError as exc:
+                self.errors += 1
+                self.get_logger().error(f"{topic}: message not recorded: {exc}")
+                continue
+            self.received[topic] = self.received.get(topic, 0) + 1
+
+
+#: Most stampless messages kept while the clock has not started.
+MAX_PENDING = 10000
 
 
 # -- command line --------------------------------------------------------------------------
@@ -294,6 +336,8 @@ def run(args: argparse.Namespace | Sequence[str] | None = None) -> int:
         code = 2
     finally:
         if writer is not None:
+            if node is not None and node.pending:
+                node.write_pending(time.time_ns())  # the clock never started
             writer.finish()
         if node is not None:
             node.destroy_node()
