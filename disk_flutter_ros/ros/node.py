@@ -73,7 +73,10 @@ def load_flutter_map(cfg: params.NodeConfig, log: Any = None) -> FlutterMap:
                     f"{cfg.disk_file} ({fmap.model.name!r} vs {disk.name!r}): refusing to run"
                 )
         return fmap
+    from ..mapcost import check_map_cost
+
     model = load_disk(cfg.disk_file or None)
+    check_map_cost(model)  # a disk_file asking for hours of map is refused, not computed
     if log is not None:
         log.info(f"computing the flutter map of {model.name!r} (no map_file given)")
     return compute_map(model)

@@ -15,11 +15,17 @@ from .model import DiskModel
 DEFAULT_DISK_RESOURCE = "default_disk.toml"
 
 
+#: Largest disk file read (bytes): a disk description is about 1 KB.
+MAX_DISK_FILE_BYTES = 1 << 20
+
+
 def _parse(text: str, source: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise DiskFileError(f"{source}: not valid TOML ({exc})") from exc
+    except RecursionError:
+        raise DiskFileError(f"{source}: not a disk file (TOML nested too deeply)") from None
 
 
 def default_disk_data() -> dict[str, Any]:
@@ -33,11 +39,26 @@ def read_disk_data(path: str | Path | None) -> dict[str, Any]:
     if path is None:
         return default_disk_data()
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise DiskFileError(f"{p}: cannot read disk file ({exc.strerror})") from exc
+    text = read_text_file(p, "disk file", MAX_DISK_FILE_BYTES, DiskFileError)
     return _parse(text, str(p))
+
+
+def read_text_file(p: Path, what: str, max_bytes: int, error: type[Exception]) -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes``; else ``error`` with one
+    line naming the file (a FIFO, a device, a huge or binary file are refused)."""
+    if p.exists() and not p.is_file() and not p.is_dir():  # a FIFO would block for ever
+        raise error(f"{p}: cannot read {what} (not a regular file)")
+    try:
+        with open(p, "rb") as f:
+            data = f.read(max_bytes + 1)
+    except OSError as exc:
+        raise error(f"{p}: cannot read {what} ({exc.strerror})") from exc
+    if len(data) > max_bytes:
+        raise error(f"{p}: not a {what}: larger than {max_bytes} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not a {what}: not UTF-8 text (byte {exc.start})") from None
 
 
 def load_disk(path: str | Path | None = None) -> DiskModel:

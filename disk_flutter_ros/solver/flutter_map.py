@@ -26,6 +26,35 @@ from .zones import Zone
 
 SCHEMA = "disk_flutter_ros/flutter_map"
 SCHEMA_VERSION = 1
+#: Key of the SHA-256 of the map file's whole content (every other key, canonical JSON):
+#: written by save(), checked by load(), so a map whose zones were deleted or edited is
+#: refused (model_sha256 covers only the disk).
+CONTENT_KEY = "content_sha256"
+#: Largest map file read (bytes); the default disk's map is about 1 MB.
+MAX_MAP_FILE_BYTES = 256 << 20
+
+
+def content_hash(d: dict[str, Any]) -> str:
+    """SHA-256 of a map dict's canonical JSON without its ``content_sha256`` key."""
+    body = {k: v for k, v in d.items() if k != CONTENT_KEY}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _check_zones(zones: tuple[Zone, ...], max_rpm: float, source: str) -> None:
+    """A zone read from a file must be one the solver could have produced: a known kind,
+    finite edges 0 <= start < end <= max_rpm, a finite frequency and growth rate."""
+    for i, z in enumerate(zones):
+        where = f"{source}: zone {i} ({z.kind} {z.start_rpm!r}-{z.end_rpm!r} rpm)"
+        values = (z.start_rpm, z.end_rpm, z.frequency_hz, z.max_growth_rate_1_s, z.peak_rpm)
+        if z.kind not in ("flutter", "divergence"):
+            raise MapError(f"{where}: kind must be 'flutter' or 'divergence'")
+        if not all(math.isfinite(v) for v in values):
+            raise MapError(f"{where}: its edges, frequency and growth rate must be finite")
+        if not 0.0 <= z.start_rpm < z.end_rpm <= max_rpm * (1 + 1e-9):
+            raise MapError(f"{where}: needs 0 <= start_rpm < end_rpm <= max_rpm = {max_rpm:g}")
+        if z.frequency_hz < 0 or z.max_growth_rate_1_s < 0:
+            raise MapError(f"{where}: frequency and growth rate must be >= 0")
 
 
 def model_hash(model: DiskModel) -> str:
@@ -217,20 +246,30 @@ class FlutterMap:
                 )
 
             inter = d["interlacing"]
+            max_rpm = float(d["max_rpm"])
+            if not (math.isfinite(max_rpm) and max_rpm > 0):
+                raise MapError(f"{source}: max_rpm = {max_rpm!r}: must be finite and > 0")
+            zones = tuple(
+                sorted(
+                    (Zone.from_dict(z) for z in d["flutter_zones"] + d["divergence_zones"]),
+                    key=lambda z: z.start_rpm,
+                )
+            )
+            _check_zones(zones, max_rpm, source)
+            if CONTENT_KEY in d and d[CONTENT_KEY] != content_hash(d):
+                raise MapError(
+                    f"{source}: {CONTENT_KEY} does not match the map's content (the file was "
+                    "edited or damaged): recompute it with disk-flutter map --out"
+                )
             return cls(
                 model=model,
-                max_rpm=float(d["max_rpm"]),
+                max_rpm=max_rpm,
                 natural_frequencies_hz={
                     str(k): float(v) for k, v in d["natural_frequencies_hz"].items()
                 },
                 critical_speeds=crit(d["critical_speeds_rpm"]),
                 unguided_critical_speeds=crit(d["unguided_critical_speeds_rpm"]),
-                zones=tuple(
-                    sorted(
-                        (Zone.from_dict(z) for z in d["flutter_zones"] + d["divergence_zones"]),
-                        key=lambda z: z.start_rpm,
-                    )
-                ),
+                zones=zones,
                 branches=tuple(Branch.from_dict(b) for b in d["branches"]),
                 interlacing=InterlacingCheck(
                     first_critical_rpm=inter["first_critical_rpm"],
@@ -247,17 +286,33 @@ class FlutterMap:
             raise MapError(f"{source}: malformed map ({type(exc).__name__}: {exc})") from exc
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+        """Write the map as JSON with the checksum of its whole content (CONTENT_KEY)."""
+        d = self.to_dict()
+        d[CONTENT_KEY] = content_hash(d)
+        Path(path).write_text(json.dumps(d, indent=1, allow_nan=False) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> FlutterMap:
+        """Read a map file written by save(): refused with one line (MapError) if it cannot
+        be read, is not UTF-8 JSON (binary, nested too deeply, 100k-digit numbers), lacks
+        or fails its content checksum, or holds zones the solver could not have made."""
+        from .diskfile import read_text_file
+
         p = Path(path)
-        try:
-            text = p.read_text()
-        except OSError as exc:
-            raise MapError(f"{p}: cannot read map file ({exc.strerror})") from exc
+        text = read_text_file(p, "map file", MAX_MAP_FILE_BYTES, MapError)
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise MapError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+        except RecursionError:
+            raise MapError(f"{p}: not a map file (JSON nested too deeply)") from None
+        except ValueError as exc:  # e.g. an integer of more than 4300 digits
+            raise MapError(f"{p}: not a map file ({str(exc)[:120]})") from None
+        if isinstance(data, dict) and CONTENT_KEY not in data and data.get("schema") == SCHEMA:
+            fmap = cls.from_dict(data, source=str(p))  # the other checks first
+            raise MapError(
+                f"{p}: no {CONTENT_KEY} (the checksum of the whole map): not written by this "
+                f"version, or edited; recompute it with disk-flutter map --out "
+                f"({fmap.model.name!r})"
+            )
         return cls.from_dict(data, source=str(p))

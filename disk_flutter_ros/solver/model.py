@@ -19,6 +19,17 @@ from typing import Any
 
 from ..errors import ConfigError
 
+# Physical ranges (issue 18): wide enough for any saw blade (steel: E 2e11 Pa, 7850 kg/m^3;
+# guide pads 1e4-1e7 N/m; edge tractions of MPa), narrow enough that the numerics mean
+# something (E, k or a traction of 1e300 gave "none in range" and a VIOLATED interlacing
+# check, a density of 1e-300 an IndexError).
+YOUNGS_MODULUS_RANGE_PA = (1e6, 1e13)
+DENSITY_RANGE_KG_M3 = (10.0, 1e5)
+MAX_STIFFNESS_N_M = 1e10
+MAX_DAMPING_N_S_M = 1e7
+MAX_TRACTION_PA = 1e10
+MAX_RADIUS_M = 10.0
+
 
 def _number(path: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
@@ -80,6 +91,7 @@ class Geometry:
         h = _number(p + "thickness_m", self.thickness_m)
         _check(p + "inner_radius_m", a, a > 0, "must be > 0 (a splined disk has a hole)")
         _check(p + "outer_radius_m", b, b > a, f"must be > inner_radius_m = {a}")
+        _check(p + "outer_radius_m", b, b <= MAX_RADIUS_M, f"must be <= {MAX_RADIUS_M:g} m")
         _check(p + "thickness_m", h, 0 < h <= 0.1 * (b - a), "must be > 0 and thin: <= (b-a)/10")
 
 
@@ -97,9 +109,11 @@ class Material:
         e = _number(p + "youngs_modulus_pa", self.youngs_modulus_pa)
         nu = _number(p + "poisson_ratio", self.poisson_ratio)
         rho = _number(p + "density_kg_m3", self.density_kg_m3)
-        _check(p + "youngs_modulus_pa", e, e > 0, "must be > 0")
+        lo, hi = YOUNGS_MODULUS_RANGE_PA
+        _check(p + "youngs_modulus_pa", e, lo <= e <= hi, f"must be in [{lo:g}, {hi:g}] Pa")
         _check(p + "poisson_ratio", nu, -1.0 < nu < 0.5, "must be in (-1, 0.5)")
-        _check(p + "density_kg_m3", rho, rho > 0, "must be > 0")
+        lo, hi = DENSITY_RANGE_KG_M3
+        _check(p + "density_kg_m3", rho, lo <= rho <= hi, f"must be in [{lo:g}, {hi:g}] kg/m^3")
 
 
 @dataclass(frozen=True)
@@ -125,8 +139,19 @@ class Guide:
             _number(p + name, getattr(self, name))
         _number(p + "radial_span_m", self.radial_span_m)
         _number(p + "angular_span_deg", self.angular_span_deg)
-        _check(p + "stiffness_n_m", self.stiffness_n_m, self.stiffness_n_m >= 0, "must be >= 0")
-        _check(p + "damping_n_s_m", self.damping_n_s_m, self.damping_n_s_m >= 0, "must be >= 0")
+        k, c = self.stiffness_n_m, self.damping_n_s_m
+        _check(
+            p + "stiffness_n_m",
+            k,
+            0 <= k <= MAX_STIFFNESS_N_M,
+            f"must be in [0, {MAX_STIFFNESS_N_M:g}]",
+        )
+        _check(
+            p + "damping_n_s_m",
+            c,
+            0 <= c <= MAX_DAMPING_N_S_M,
+            f"must be in [0, {MAX_DAMPING_N_S_M:g}]",
+        )
         _check(p + "radial_span_m", self.radial_span_m, self.radial_span_m >= 0, "must be >= 0")
         _check(
             p + "angular_span_deg",
@@ -153,8 +178,14 @@ class EdgeLoads:
     _path: str = field(default="edge_loads.", repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _number(self._path + "inner_traction_pa", self.inner_traction_pa)
-        _number(self._path + "outer_traction_pa", self.outer_traction_pa)
+        for name in ("inner_traction_pa", "outer_traction_pa"):
+            x = _number(self._path + name, getattr(self, name))
+            _check(
+                self._path + name,
+                x,
+                abs(x) <= MAX_TRACTION_PA,
+                f"must be in [-{MAX_TRACTION_PA:g}, {MAX_TRACTION_PA:g}] Pa",
+            )
 
 
 @dataclass(frozen=True)
