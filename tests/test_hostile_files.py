@@ -9,10 +9,10 @@ import json
 import os
 
 import pytest
+from hostile_support import CLI, REPO, assert_clean, run_bounded
 
 from disk_flutter_ros.errors import MapError
 from disk_flutter_ros.solver.flutter_map import CONTENT_KEY, FlutterMap, content_hash
-from hostile_support import CLI, REPO, assert_clean, run_bounded
 
 DEFAULT_TOML = (REPO / "disk_flutter_ros" / "data" / "default_disk.toml").read_text()
 #: ROS domain of the node start-up cases (issue 18 tests use 40-49).
