@@ -222,49 +222,62 @@ def _is_number(v: object) -> bool:
 #: field name -> True for float fields (ints are converted by from_dict).
 _FLOAT_FIELDS: dict[str, bool] = {f.name: f.type in ("float", float) for f in fields(MonitorConfig)}
 
-# Rules: (lower bound, lower inclusive, upper bound, upper inclusive, allow +inf)
-_POSITIVE = (0.0, False, math.inf, False, False)
-_NON_NEGATIVE = (0.0, True, math.inf, False, False)
 
+# Rules: (lower bound, lower inclusive, upper bound, upper inclusive, allow +inf). Every
+# field has finite bounds (issue 18): wide enough for any saw, narrow enough that no value
+# can make the monitor allocate without bound or divide by a denormal (window_s = 1e300,
+# max_sample_rate_hz = 1e12 or 5e-324 were accepted and broke every later frame).
+def _pos(hi: float) -> tuple[float, bool, float, bool, bool]:
+    return (0.0, False, hi, True, False)
+
+
+def _nonneg(hi: float) -> tuple[float, bool, float, bool, bool]:
+    return (0.0, True, hi, True, False)
+
+
+HOUR_S = 3600.0
 _FLOAT_RULES: dict[str, tuple[float, bool, float, bool, bool]] = {
-    "window_s": _POSITIVE,
-    "segment_s": _POSITIVE,
-    "spectrum_rate_hz": _POSITIVE,
-    "min_freq_hz": _NON_NEGATIVE,
-    "max_freq_hz": _POSITIVE,
-    "peak_snr": (1.0, True, math.inf, False, False),
-    "min_peak_amplitude_m": _NON_NEGATIVE,
-    "match_tolerance_hz": _POSITIVE,
+    "window_s": _pos(60.0),
+    "segment_s": _pos(60.0),
+    "spectrum_rate_hz": _pos(100.0),
+    "min_freq_hz": _nonneg(1e5),
+    "max_freq_hz": _pos(1e6),
+    "peak_snr": (1.0, True, 1e6, True, False),
+    "min_peak_amplitude_m": _nonneg(1.0),
+    "match_tolerance_hz": _pos(1e3),
     "match_tolerance_rel": (0.0, True, 0.5, False, False),
-    "growth_window_s": _POSITIVE,
-    "growth_threshold_1_s": _NON_NEGATIVE,
-    "lockin_window_s": _POSITIVE,
-    "lockin_min_speed_change_rpm": _POSITIVE,
-    "lockin_max_spread_hz": _POSITIVE,
-    "approach_margin_rpm": _NON_NEGATIVE,
-    "critical_margin_rpm": _NON_NEGATIVE,
-    "approach_horizon_s": _NON_NEGATIVE,
-    "speed_trend_window_s": _POSITIVE,
-    "hysteresis_rpm": _NON_NEGATIVE,
+    "growth_window_s": _pos(600.0),
+    "growth_threshold_1_s": _nonneg(1e4),
+    "lockin_window_s": _pos(600.0),
+    "lockin_min_speed_change_rpm": _pos(1e5),
+    "lockin_max_spread_hz": _pos(1e4),
+    "approach_margin_rpm": _nonneg(1e5),
+    "critical_margin_rpm": _nonneg(1e5),
+    "approach_horizon_s": _nonneg(HOUR_S),
+    "speed_trend_window_s": _pos(600.0),
+    "hysteresis_rpm": _nonneg(1e4),
     "amplitude_hysteresis_ratio": (0.0, True, 1.0, False, False),
-    "flutter_amplitude_m": _POSITIVE,
-    "resonance_amplitude_m": _POSITIVE,
-    "min_dwell_s": _NON_NEGATIVE,
-    "speed_timeout_s": _POSITIVE,
-    "probe_timeout_s": _POSITIVE,
-    "gap_tolerance_s": _NON_NEGATIVE,
-    "gap_fill_max_s": _NON_NEGATIVE,
-    "fault_hold_s": _NON_NEGATIVE,
-    "saturation_m": _POSITIVE,
-    "flat_std_floor_m": _NON_NEGATIVE,
-    "flat_window_s": _POSITIVE,
-    "max_speed_rpm": _POSITIVE,
-    "max_sample_rate_hz": _POSITIVE,
-    "operating_min_rpm": _NON_NEGATIVE,
+    "flutter_amplitude_m": _pos(1.0),
+    "resonance_amplitude_m": _pos(1.0),
+    "min_dwell_s": _nonneg(HOUR_S),
+    "speed_timeout_s": _pos(HOUR_S),
+    "probe_timeout_s": _pos(HOUR_S),
+    "gap_tolerance_s": _nonneg(60.0),
+    "gap_fill_max_s": _nonneg(60.0),
+    "fault_hold_s": _nonneg(HOUR_S),
+    "saturation_m": _pos(1.0),
+    "flat_std_floor_m": _nonneg(1.0),
+    "flat_window_s": _pos(60.0),
+    "max_speed_rpm": _pos(1e6),
+    "max_sample_rate_hz": (1.0, True, 1e7, True, False),
+    "operating_min_rpm": _nonneg(1e6),
     "operating_max_rpm": (0.0, False, math.inf, True, True),
-    "recommend_margin_rpm": _NON_NEGATIVE,
-    "recommend_critical_margin_rpm": _NON_NEGATIVE,
+    "recommend_margin_rpm": _nonneg(1e5),
+    "recommend_critical_margin_rpm": _nonneg(1e5),
 }
+#: Most samples a probe's ring may hold: max(window_s, flat_window_s) x
+#: max_sample_rate_hz (64 MiB of float64; the default is 2 s x 200 kHz = 400,000).
+MAX_RING_SAMPLES = 1 << 23
 
 # (minimum, maximum) of the integer fields
 _INT_RULES: dict[str, tuple[int, int]] = {
@@ -313,6 +326,14 @@ def validate(c: MonitorConfig) -> None:
     if len(probes) > c.max_probes:
         raise ConfigError("expected_probes", probes, f"more than max_probes = {c.max_probes}")
     # relations
+    ring = max(c.window_s, c.flat_window_s) * c.max_sample_rate_hz
+    if ring > MAX_RING_SAMPLES:
+        raise ConfigError(
+            "window_s",
+            c.window_s,
+            f"max(window_s, flat_window_s) x max_sample_rate_hz = {ring:.3g} samples per "
+            f"probe, more than {MAX_RING_SAMPLES} (lower window_s or max_sample_rate_hz)",
+        )
     if c.segment_s > c.window_s:
         raise ConfigError("segment_s", c.segment_s, f"must not exceed window_s = {c.window_s}")
     if c.min_freq_hz >= c.max_freq_hz:

@@ -71,6 +71,18 @@ _SPEED_KINDS = frozenset({"stamp", "value", "order", "ahead"})
 _SPEED_CLOCK_KEY = ("speed", "clock")
 
 
+#: Speed samples that differ by more than SPEED_JUMP_MIN_RPM at a rate above
+#: MAX_SPEED_SLEW_RPM_S (a saw spindle takes seconds to change by 1000 rpm), one way and
+#: back within SPEED_FLIP_WINDOW_S, come from contradictory sources.
+SPEED_JUMP_MIN_RPM = 300.0
+MAX_SPEED_SLEW_RPM_S = 2000.0
+SPEED_FLIP_WINDOW_S = 1.0
+
+#: A probe learned from the data (not in expected_probes) is forgotten after this many
+#: probe timeouts without a frame while another probe is live.
+PROBE_FORGET_TIMEOUTS = 10.0
+
+
 @dataclass
 class _Probe:
     pid: str
@@ -84,6 +96,8 @@ class _Probe:
     angle_rad: float = math.nan
     #: The last sample rate found valid (frames repeat their rate: checked once).
     good_rate: float = math.nan
+    #: The monitor's clock (ns, the last update's) when a frame of it last arrived.
+    last_frame_now: int = 0
     #: The fault source name ("probe <id>") and its fault keys used at every frame.
     source: str = ""
     position_key: tuple[str, str] = ("", "")
@@ -143,6 +157,8 @@ class Monitor:
         self._accel_window_ns = round(cfg.speed_trend_window_s * NS_PER_S)
         self._rec_cache: tuple[float, Recommendation] | None = None
         self._lines_cache: tuple[float, LineTable] = (math.nan, _NO_LINES)
+        #: The last jump of the speed: (stamp ns, sign, from rpm, to rpm).
+        self._speed_jump: tuple[int, int, float, float] | None = None
 
     # -- read-only views -----------------------------------------------------------------
     @property
@@ -224,8 +240,31 @@ class Monitor:
                 f"speed: {what} stamp ({(t - last[0]) / NS_PER_S:+.3f} s from the previous)",
             )
             return
+        if last is not None:
+            self._speed_jump_check(t, v, last)
         self._speed.append(t, v)
         self._faults.clear_source(src, _SPEED_KINDS)
+
+    def _speed_jump_check(self, t: int, v: float, last: tuple[int, float]) -> None:
+        """Two sources of the speed (a second publisher on the topic) show as samples that
+        jump faster than a spindle can change speed, one way and then back within
+        ``SPEED_FLIP_WINDOW_S``: a fault, named, held ``fault_hold_s`` after the last flip.
+        One step that stays (a speed that really changed) is no fault."""
+        dv = v - last[1]
+        dt = (t - last[0]) / NS_PER_S
+        if abs(dv) <= SPEED_JUMP_MIN_RPM or abs(dv) <= MAX_SPEED_SLEW_RPM_S * dt:
+            return
+        sign = 1 if dv > 0 else -1
+        prev = self._speed_jump
+        self._speed_jump = (t, sign, last[1], v)
+        if prev is not None and prev[1] == -sign and t - prev[0] <= SPEED_FLIP_WINDOW_S * NS_PER_S:
+            lo, hi = sorted((v, last[1]))
+            self._faults.pulse(
+                ("speed", "sources"),
+                f"speed: contradictory speed sources: samples alternate between {lo:.0f} and "
+                f"{hi:.0f} rpm {dt:.3f} s apart, faster than a spindle changes speed (more "
+                "than one publisher of the speed?)",
+            )
 
     def _ahead_of_clock(self, stamp: int, timeout_s: float) -> str | None:
         """Why data stamped ``stamp`` (ns) is refused as being from the future, or None.
@@ -285,6 +324,7 @@ class Monitor:
             if probe is None:
                 return
         src, cfg, stream = probe.source, self._cfg, probe.stream
+        probe.last_frame_now = self._last_now
         issues: dict[str, str] = {}
         t = as_stamp(stamp_ns)
         if t is None:
@@ -537,7 +577,10 @@ class Monitor:
             out.append("probes: no probe data received")
         ready = 0
         best_fill = 0.0
+        forget = self._forgettable(now)
         for probe in self._probes.values():
+            if probe.pid in forget:
+                continue
             end = probe.stream.end_ns
             if end is None:
                 out.append(f"{probe.source}: no valid data received")
@@ -558,6 +601,41 @@ class Monitor:
                 f"{cfg.segment_s:g} s)"
             )
         return out
+
+    def _forgettable(self, now: int) -> set[str]:
+        """Forget the probes learned from the data (not in ``expected_probes``) that have
+        sent nothing for ``PROBE_FORGET_TIMEOUTS`` probe timeouts while another probe is
+        live: one frame of a stray id must not keep the monitor STALE for ever (a probe that
+        must be there belongs in ``expected_probes``: it is never forgotten). Each is said
+        once, as a fault held ``fault_hold_s``. Returns the ids forgotten now."""
+        cfg = self._cfg
+        if len(self._probes) < 2:
+            return set()
+        limit = PROBE_FORGET_TIMEOUTS * cfg.probe_timeout_s * NS_PER_S
+        live = cfg.probe_timeout_s * NS_PER_S
+        for p in self._probes.values():
+            if p.last_frame_now <= 0:  # arrived before the first update: count from now
+                p.last_frame_now = now
+        if not any(
+            p.stream.end_ns is not None and now - p.stream.end_ns <= live
+            for p in self._probes.values()
+        ):
+            return set()  # every probe is silent: the monitor is blind, STALE says so
+        gone = {
+            pid
+            for pid, p in self._probes.items()
+            if now - p.last_frame_now > limit and pid not in cfg.expected_probes
+        }
+        for pid in gone:
+            probe = self._probes.pop(pid)
+            self._faults.clear_source(probe.source)
+            silent = (now - probe.last_frame_now) / NS_PER_S
+            self._faults.pulse(
+                ("monitor", f"forgot {pid}"),
+                f"{probe.source}: no frame for {silent:.1f} s: forgotten (not in "
+                "expected_probes; list it there to require it)",
+            )
+        return gone
 
     def _clock_check(self, key: tuple[str, str], stamp: int, now: int, tol_ns: float) -> None:
         """Fault ``key`` = (source, "clock") while the newest data is ahead of ``now``."""

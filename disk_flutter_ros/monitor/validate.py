@@ -57,13 +57,23 @@ def speed_problem(speed_rpm: object, config: MonitorConfig) -> str | None:
     return None
 
 
+#: Lowest usable probe sample rate (Hz): below it no analysis band fits in a segment.
+MIN_SAMPLE_RATE_HZ = 1.0
+
+
 def rate_problem(sample_rate_hz: object, config: MonitorConfig) -> str | None:
     """Why a sample rate (Hz) cannot be used, or None if it can."""
     fs = as_float(sample_rate_hz)
-    if fs is None or not math.isfinite(fs) or fs <= 0 or fs > config.max_sample_rate_hz:
+    if (
+        fs is None
+        or not math.isfinite(fs)
+        or fs < MIN_SAMPLE_RATE_HZ
+        or fs > config.max_sample_rate_hz
+    ):
+        # (a rate of 5e-324 Hz is > 0, and its sample period overflows to inf)
         return (
             f"impossible sample rate {sample_rate_hz!r:.40} Hz "
-            f"(valid: > 0 to {config.max_sample_rate_hz:g})"
+            f"(valid: {MIN_SAMPLE_RATE_HZ:g} to {config.max_sample_rate_hz:g})"
         )
     nperseg = segment_length(fs, config.segment_s)
     lo, hi = band_bins(fs, nperseg, config.min_freq_hz, config.max_freq_hz)
