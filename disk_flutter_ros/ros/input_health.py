@@ -48,6 +48,11 @@ class InputHealth:
     w_late_updates: int = 0
     w_max_update_s: float = 0.0
     w_errors: int = 0
+    #: Frames taken in, frames followed by a gap, and the data missing in the gaps (ns),
+    #: in the window.
+    w_frames: int = 0
+    w_gaps: int = 0
+    w_missing_ns: int = 0
     last_tick_ns: int | None = None
     _next: dict[str, tuple[int, int]] = field(default_factory=dict)
 
@@ -62,6 +67,7 @@ class InputHealth:
         """A probe frame whose first sample is at ``stamp_ns``, taken in at ``now_ns`` (node
         clock) after waiting ``queue_delay_ns`` in the input queue (None: unknown)."""
         self.frames += 1
+        self.w_frames += 1
         if queue_delay_ns is not None:
             if self.w_max_queue_ns is None or queue_delay_ns > self.w_max_queue_ns:
                 self.w_max_queue_ns = queue_delay_ns
@@ -82,6 +88,8 @@ class InputHealth:
                 n = round(skipped / newest_duration)
                 self.missing_frames += n
                 self.w_missing += n
+                self.w_gaps += 1
+                self.w_missing_ns += skipped
         elif len(self._next) >= MAX_TRACKED_PROBES:
             self._next.clear()
         # Follow the newest frame (a late or repeated one does not move it back), unless
@@ -122,7 +130,15 @@ class InputHealth:
             )
         if self.w_late_updates:
             why.append(f"behind: {self.w_late_updates} updates more than {period} late")
-        if self.w_missing:
+        if self.w_gaps >= 3 and 2 * self.w_gaps >= self.w_frames:
+            # a gap after most frames is no loss on the way (that is sporadic): frames (of
+            # 1 sample, say) whose stamps do not follow each other at their sample rate
+            why.append(
+                f"stamps do not fit the data: {self.w_missing_ns / NS_PER_S:.3f} s of probe "
+                f"data missing between {self.w_frames} frames (the sample rate does not "
+                "match the stamps, or frames are lost)"
+            )
+        elif self.w_missing:
             why.append(
                 f"dropping data: {self.w_missing} probe frames missing (lost on the way or "
                 "dropped from the full input queue)"
@@ -153,5 +169,6 @@ class InputHealth:
         }
         self.w_max_lag_ns = self.w_max_queue_ns = None
         self.w_late = self.w_missing = self.w_lost = self.w_late_updates = self.w_errors = 0
+        self.w_frames = self.w_gaps = self.w_missing_ns = 0
         self.w_max_update_s = 0.0
         return out

@@ -22,6 +22,7 @@ delays frames without dropping them.
 from __future__ import annotations
 
 import gc
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -82,6 +83,9 @@ def load_flutter_map(cfg: params.NodeConfig, log: Any = None) -> FlutterMap:
     return compute_map(model)
 
 
+#: Fewest seconds between two early updates (a zone entered or left between timer ticks).
+EARLY_UPDATE_MIN_S = 1.0
+
 #: Probe frames taken from the input queue per subscription callback, at most. rclpy's
 #: executor takes one message per wait of its wait set, and each wait costs several
 #: times the frame itself (about 0.5 ms of Python per message in all, 0.08 ms of it the
@@ -107,6 +111,10 @@ class MonitorNode(Node):
         self._last_state: str | None = None
         self._in_zone = False
         self._last_diag_ns = -(10**18)
+        self._last_publish = -math.inf  # time.monotonic() of the last status publication
+        self._last_early = -math.inf  # ... of the last early (zone change) update
+        self._graph_checked_at = -math.inf
+        self._other_publishers = ""
         self.health = InputHealth(round(NS_PER_S / self.cfg.update_rate_hz))
 
         self.pub_status = self.create_publisher(FlutterStatus, STATUS_TOPIC, qos.LATCHED)
@@ -202,11 +210,21 @@ class MonitorNode(Node):
 
     def _speed(self, stamp: int, rpm: float) -> None:
         self.monitor.on_speed(stamp, rpm)
-        # Entering or leaving a zone is assessed at once, not at the next timer tick.
+        # Entering or leaving a zone is assessed at once, not at the next timer tick; at
+        # most once per EARLY_UPDATE_MIN_S and never within half an update period of the
+        # last publication (a speed dithering at a zone edge at 1 kHz published about 440
+        # statuses/s): the status rate stays at most update_rate_hz + 1/EARLY_UPDATE_MIN_S.
         inside = self.fmap.zone_at(rpm) is not None if rpm == rpm else False
         if inside != self._in_zone:
             self._in_zone = inside
-            self._on_timer()
+            t = time.monotonic()
+            if (
+                t - self._last_early >= EARLY_UPDATE_MIN_S
+                and t - self._last_publish >= 0.5 / self.cfg.update_rate_hz
+            ):
+                self._last_early = t
+                self._on_timer()
+                self.timer.reset()  # the next regular update one period after this one
 
     def _on_probe(self, msg: ProbeFrame, info: Any = None) -> None:
         stamp = convert.stamp_ns(msg.header.stamp)
@@ -234,6 +252,7 @@ class MonitorNode(Node):
         self.health.tick(now, time.perf_counter() - t0, check_late=not sim_time)
 
     def publish(self, a: Assessment, now_ns: int) -> None:
+        self._last_publish = time.monotonic()
         saw = self.cfg.saw_id
         self.pub_status.publish(convert.status_msg(a, saw))
         self.pub_safe.publish(convert.safe_speed_msg(a, saw))
@@ -263,8 +282,40 @@ class MonitorNode(Node):
             self.get_logger().warning(
                 f"node input: {health['input_status']}", throttle_duration_sec=5.0
             )
-        st.values = [*st.values, *(KeyValue(key=k, value=v) for k, v in health.items())]
+        others = self._other_status_publishers()
+        if others:
+            st.message = (
+                f"{st.message} Another publisher of {self.pub_status.topic_name}: {others}: "
+                "two monitors in one namespace contradict each other on the latched status."
+            )
+            if int(a.level) < int(Level.WARN):
+                st.level = bytes([int(Level.WARN)])
+            self.get_logger().warning(
+                f"another publisher of {self.pub_status.topic_name}: {others}",
+                throttle_duration_sec=5.0,
+            )
+        extra = {**health, "other_status_publishers": others or "none"}
+        st.values = [*st.values, *(KeyValue(key=k, value=v) for k, v in extra.items())]
         return arr
+
+    def _other_status_publishers(self) -> str:
+        """The other publishers of this node's flutter_status topic ("" if none), from the
+        ROS graph (looked up at most once a second)."""
+        t = time.monotonic()
+        if t - self._graph_checked_at < 1.0:
+            return self._other_publishers
+        self._graph_checked_at = t
+        try:
+            infos = self.get_publishers_info_by_topic(self.pub_status.topic_name)
+        except Exception as exc:  # a graph query must never take the node down
+            self._error("graph query", exc)
+            return self._other_publishers
+        if len(infos) <= 1:  # this node's own publisher
+            self._other_publishers = ""
+        else:
+            names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+            self._other_publishers = f"{len(infos)} publishers ({', '.join(names)})"
+        return self._other_publishers
 
     # -- run-time parameters ------------------------------------------------------------
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
