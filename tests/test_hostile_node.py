@@ -1,0 +1,242 @@
+"""Hostile live input (issue 18, items 8-12): the monitoring node as its own process,
+publishers as their own processes (tests/hostile_publisher.py), over real DDS on
+loopback, one ROS_DOMAIN_ID in 42-46 per test. Each test is bounded (the processes are
+killed at the end, the waits have timeouts); none may leave a traceback in the node's log.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import pytest
+from hostile_support import CLI, assert_clean, run_bounded
+
+from rosproc import REPO, Listener, monitor_args, processes, ros_env
+
+PUBLISHER = str(REPO / "tests" / "hostile_publisher.py")
+QUICK = {
+    "monitor.min_dwell_s": "0.5",
+    "monitor.fault_hold_s": "0.5",
+    "monitor.window_s": "1.0",
+    "monitor.segment_s": "0.5",
+}
+
+
+@pytest.fixture(scope="module")
+def map_file(default_map, tmp_path_factory):
+    path = tmp_path_factory.mktemp("map") / "map.json"
+    default_map.save(path)
+    return path
+
+
+def _status_listener(domain: int):
+    from disk_flutter_msgs.msg import FlutterStatus
+
+    from disk_flutter_ros.ros import qos
+
+    listener = Listener(domain)
+    listener.subscribe(FlutterStatus, "/saw1/flutter_status", qos.LATCHED)
+    return listener
+
+
+def _no_traceback(log) -> None:
+    text = log.read_text()
+    assert "Traceback" not in text, text[-3000:]
+
+
+def test_a_probe_seen_once_does_not_blind_the_node(map_file, tmp_path):
+    """Item 8. Before: one frame of a new id p1x, then 21 s of good p0/p1 data, and the
+    node read STALE ("probe p1x: no data for 21.9 s") for good."""
+    domain = 42
+    env = ros_env(domain, tmp_path / "log")
+    listener = _status_listener(domain)
+    try:
+        with processes() as start:
+            params = {**QUICK, "map_file": map_file, "monitor.probe_timeout_s": "0.5"}
+            start(monitor_args(params), env, tmp_path / "node.log")
+            listener.wait_for_first("/saw1/flutter_status", 30.0, tmp_path / "node.log")
+            pub = start(
+                [PUBLISHER, "stray_probe", "/saw1", "--duration", "14"], env, tmp_path / "p.log"
+            )
+            box = listener.received["/saw1/flutter_status"]
+            assert listener.spin_until(lambda: pub.poll() is not None, 40.0)
+            msgs = [m for _t, m in box]
+            said = [m.message for m in msgs if "p1x" in m.message]
+            assert any("forgotten" in s for s in said), said[-3:]
+            # after the forgetting: OK again while the good data runs
+            i = max(k for k, m in enumerate(msgs) if "forgotten" in m.message)
+            assert "OK" in [m.state for m in msgs[i:]], [(m.state, m.message) for m in msgs[-5:]]
+        _no_traceback(tmp_path / "node.log")
+    finally:
+        listener.close()
+
+
+def test_contradictory_speed_sources_are_a_named_fault(map_file, tmp_path):
+    """Item 9. Before: a second speed publisher at 2440 rpm interleaved with 1055 rpm gave
+    no fault, and "INSIDE flutter zone ... lower the speed to 2339 rpm"."""
+    domain = 43
+    env = ros_env(domain, tmp_path / "log")
+    listener = _status_listener(domain)
+    try:
+        with processes() as start:
+            start(monitor_args({**QUICK, "map_file": map_file}), env, tmp_path / "node.log")
+            listener.wait_for_first("/saw1/flutter_status", 30.0, tmp_path / "node.log")
+            saw = start([PUBLISHER, "saw", "/saw1", "--duration", "12"], env, tmp_path / "a.log")
+            box = listener.received["/saw1/flutter_status"]
+            assert listener.spin_until(lambda: box[-1][1].state == "OK", 15.0), box[-1][1]
+            n0 = len(box)
+            other = start(
+                [PUBLISHER, "speed_only", "/saw1", "--duration", "5", "--rpm", "2440"],
+                env,
+                tmp_path / "b.log",
+            )
+            assert listener.spin_until(lambda: other.poll() is not None, 30.0)
+            after = [m for _t, m in box[n0:]]
+            named = [k for k, m in enumerate(after) if "contradictory speed sources" in m.message]
+            assert named, [(m.state, m.message) for m in after[-5:]]
+            # from the first time it is named to the end of the second source: never OK,
+            # never a zone verdict of the wrong speed
+            during = after[named[0] :]
+            assert {m.state for m in during[:-3]} == {"SENSOR_FAULT"}, {m.state for m in during}
+            assert not any("INSIDE" in m.message for m in after), after[-1].message
+            listener.spin_until(lambda: saw.poll() is not None, 30.0)
+        _no_traceback(tmp_path / "node.log")
+    finally:
+        listener.close()
+
+
+def test_speed_dithering_at_a_zone_edge_keeps_the_status_rate(map_file, zone, tmp_path):
+    """Item 11. Before: 2417.26 +- 0.3 rpm at 1 kHz gave about 440 statuses/s on the
+    reliable latched topic. Now at most update_rate_hz (10) + 1 per second."""
+    domain = 44
+    env = ros_env(domain, tmp_path / "log")
+    listener = _status_listener(domain)
+    try:
+        with processes() as start:
+            start(monitor_args({"map_file": map_file}), env, tmp_path / "node.log")
+            listener.wait_for_first("/saw1/flutter_status", 30.0, tmp_path / "node.log")
+            rpm = f"{zone.start_rpm:.4f}"
+            pub = start(
+                [PUBLISHER, "dither", "/saw1", "--duration", "8", "--rpm", rpm],
+                env,
+                tmp_path / "p.log",
+            )
+            box = listener.received["/saw1/flutter_status"]
+            # count in a 5 s window once the publisher runs
+            assert listener.spin_until(lambda: box[-1][1].speed_rpm > 0, 20.0)
+            listener.spin_until(lambda: False, 1.0)
+            n0, t0 = len(box), time.monotonic()
+            listener.spin_until(lambda: False, 5.0)
+            rate = (len(box) - n0) / (time.monotonic() - t0)
+            pub.wait(timeout=30)
+            assert rate <= 10 + 1 + 1.5, rate  # update_rate_hz + 1 early update, + jitter
+            assert rate >= 5, rate  # the regular updates still come
+        _no_traceback(tmp_path / "node.log")
+    finally:
+        listener.close()
+    sys.stdout.write(f"statuses per second under 1 kHz dithering: {rate:.1f}\n")
+
+
+def test_a_second_monitor_in_the_namespace_is_said_in_diagnostics(map_file, tmp_path):
+    """Item 10. Before: two monitors in /saw1 with different settings, no warning, and
+    the latched flutter_status flipped OK/APPROACHING 202 times in 10 s."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from disk_flutter_ros.ros import qos
+
+    domain = 45
+    env = ros_env(domain, tmp_path / "log")
+    listener = Listener(domain)
+    listener.subscribe(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
+    try:
+        with processes() as start:
+            start(monitor_args({"map_file": map_file}), env, tmp_path / "n1.log")
+            start(
+                monitor_args({"map_file": map_file, "monitor.approach_margin_rpm": "55.0"}),
+                env,
+                tmp_path / "n2.log",
+            )
+            box = listener.received["/diagnostics"]
+
+            def said() -> list[str]:
+                return [
+                    st.message
+                    for _t, arr in box
+                    for st in arr.status
+                    if "Another publisher of /saw1/flutter_status" in st.message
+                ]
+
+            assert listener.spin_until(lambda: len(said()) >= 2, 40.0), [
+                st.message for _t, a in box[-3:] for st in a.status
+            ]
+            assert "2 publishers (/saw1/flutter_monitor, /saw1/flutter_monitor)" in said()[-1]
+            levels = [
+                st.level
+                for _t, arr in box[-4:]
+                for st in arr.status
+                if "Another publisher" in st.message
+            ]
+            assert all(lv[0] >= 1 for lv in levels), levels  # at least WARN
+        for log in ("n1.log", "n2.log"):
+            _no_traceback(tmp_path / log)
+    finally:
+        listener.close()
+
+
+@pytest.mark.parametrize(
+    "param",
+    [
+        "monitor.window_s:=1e6",
+        "monitor.window_s:=1e300",
+        "monitor.max_sample_rate_hz:=1e12",
+        "monitor.max_sample_rate_hz:=5e-324",
+        "monitor.probe_timeout_s:=1e300",
+    ],
+)
+def test_absurd_parameters_are_refused_at_start(param, map_file, tmp_path):
+    """Item 12 at start-up. Before: accepted, then "internal error (MemoryError: Unable to
+    allocate 149 GiB ...)" at every frame, or a ZeroDivisionError."""
+    env = ros_env(46, tmp_path / "log")
+    env["PYTHONPATH"] = str(REPO)
+    run = run_bounded(
+        [*CLI, "monitor", "--ros-args", "-p", f"map_file:={map_file}", "-p", param],
+        env=env,
+        timeout_s=60,
+    )
+    assert_clean(run)
+    assert run.code == 2, run.text[-2000:]
+    name = param.split(":=")[0].removeprefix("monitor.")
+    lines = [ln for ln in run.err.splitlines() if ln.startswith("disk-flutter monitor: error:")]
+    assert len(lines) == 1 and name in lines[0], run.err[-2000:]
+
+
+def test_absurd_parameters_are_refused_at_run_time(map_file, tmp_path):
+    """Item 12 on set: refused with the reason (successful=False), the old value stays."""
+    from test_ros_node import _get_params, _set_param
+
+    domain = 46
+    env = ros_env(domain, tmp_path / "log")
+    listener = _status_listener(domain)
+    try:
+        with processes() as start:
+            start(monitor_args({"map_file": map_file}), env, tmp_path / "node.log")
+            listener.wait_for_first("/saw1/flutter_status", 30.0, tmp_path / "node.log")
+            node = "/saw1/flutter_monitor"
+            for name, value in (
+                ("monitor.window_s", 1e6),
+                ("monitor.window_s", 1e300),
+                ("monitor.max_sample_rate_hz", 1e12),
+                ("monitor.max_sample_rate_hz", 5e-324),
+                ("monitor.fault_hold_s", 1e300),
+            ):
+                r = _set_param(listener, node, name, value)
+                assert not r.successful, (name, value)
+                assert name.removeprefix("monitor.") in r.reason, r.reason
+            (w,) = _get_params(listener, node, ["monitor.window_s"])
+            assert w.double_value == 2.0
+            ok = _set_param(listener, node, "monitor.window_s", 4.0)
+            assert ok.successful, ok.reason
+        _no_traceback(tmp_path / "node.log")
+    finally:
+        listener.close()
