@@ -240,3 +240,67 @@ def test_absurd_parameters_are_refused_at_run_time(map_file, tmp_path):
         _no_traceback(tmp_path / "node.log")
     finally:
         listener.close()
+
+
+def test_the_recorder_never_writes_log_time_0_on_sim_time(map_file, tmp_path):
+    """Item 2, the recorder's part. Before: `record --ros-args -p use_sim_time:=true`
+    logged the latched status (received before the first /clock) at log time 0, and the
+    replay of that bag walked 50 years of empty time at 100 % CPU (RSS 156 -> 596 MB)."""
+    from builtin_interfaces.msg import Time
+    from disk_flutter_msgs.msg import FlutterStatus
+    from rosgraph_msgs.msg import Clock
+
+    from disk_flutter_ros.bag import BagReader
+    from disk_flutter_ros.ros import qos
+
+    domain = 47
+    env = ros_env(domain, tmp_path / "log")
+    bag = tmp_path / "sim_time.mcap"
+    t0 = 1_700_000_000 * 1_000_000_000
+    talker = Listener(domain, "hostile_talker")
+    pub_status = talker.node.create_publisher(FlutterStatus, "/saw1/flutter_status", qos.LATCHED)
+    pub_clock = talker.node.create_publisher(Clock, "/clock", qos.CLOCK)
+    try:
+        early = FlutterStatus()
+        early.state, early.message = "STALE", "a node on sim time before the first /clock"
+        pub_status.publish(early)  # stamp 0, latched: the recorder gets it at once
+        with processes() as start:
+            rec = start(
+                [
+                    "-m",
+                    "disk_flutter_ros.ros.recorder",
+                    "--out",
+                    str(bag),
+                    "--duration",
+                    "6",
+                    "--ros-args",
+                    "-p",
+                    "use_sim_time:=true",
+                ],
+                env,
+                tmp_path / "rec.log",
+            )
+            talker.spin_until(lambda: pub_status.get_subscription_count() > 0, 20.0)
+            talker.spin_until(lambda: False, 1.0)  # the latched status is received at clock 0
+            k = 0
+            deadline = time.monotonic() + 3.0
+            while time.monotonic() < deadline:
+                sec, nsec = divmod(t0 + k * 10_000_000, 1_000_000_000)
+                pub_clock.publish(Clock(clock=Time(sec=sec, nanosec=nsec)))
+                k += 1
+                talker.spin_until(lambda: False, 0.01)
+            assert talker.spin_until(lambda: rec.poll() is not None, 20.0)
+        assert rec.returncode == 0, (tmp_path / "rec.log").read_text()
+        msgs = list(BagReader(bag).raw_messages())
+        status = [m for m in msgs if m.topic == "/saw1/flutter_status"]
+        assert status, [m.topic for m in msgs]
+        assert min(m.log_time_ns for m in msgs) > 0
+        assert all(m.log_time_ns >= t0 for m in status), [m.log_time_ns for m in status]
+        # and the replay of that bag ends at once
+        run = run_bounded(
+            [*CLI, "replay", str(bag), "--map", str(map_file), "--json"], timeout_s=60
+        )
+        assert_clean(run)
+        assert run.wall_s < 30 and run.max_rss_mb < 600, (run.wall_s, run.max_rss_mb)
+    finally:
+        talker.close()
