@@ -304,3 +304,70 @@ def test_the_recorder_never_writes_log_time_0_on_sim_time(map_file, tmp_path):
         assert run.wall_s < 30 and run.max_rss_mb < 600, (run.wall_s, run.max_rss_mb)
     finally:
         talker.close()
+
+
+def test_recording_into_a_full_disk_stops_cleanly_and_keeps_the_bag(tmp_path):
+    """Item 15. Before: two chained OSError tracebacks. The recorder runs with a file size
+    limit (RLIMIT_FSIZE, SIGXFSZ ignored: the writes fail with EFBIG, as a full disk fails
+    them with ENOSPC, through the same path); it must stop by itself with one line, exit 2,
+    and leave a bag that reads without damage and holds what it says."""
+    import os
+    import resource
+    import signal
+    import subprocess
+
+    from disk_flutter_ros.bag import BagReader
+
+    domain = 48
+    env = ros_env(domain, tmp_path / "log")
+    env["PYTHONPATH"] = str(REPO)
+    bag = tmp_path / "full.mcap"
+    limit = 300_000
+
+    def small_disk() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    with processes() as start:
+        pub = start([PUBLISHER, "saw", "/saw1", "--duration", "25"], env, tmp_path / "p.log")
+        rec = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "disk_flutter_ros.ros.recorder",
+                "--out",
+                str(bag),
+                "--duration",
+                "20",
+                "--flush-interval",
+                "0.5",
+                "--json",
+            ],
+            env=env,
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=small_disk,
+            start_new_session=True,
+        )
+        try:
+            out, err = rec.communicate(timeout=40)
+        finally:
+            if rec.poll() is None:
+                os.killpg(rec.pid, signal.SIGKILL)
+        pub.terminate()
+    assert "Traceback" not in err, err
+    assert rec.returncode == 2, (rec.returncode, err)
+    lines = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(lines) == 1 and "file size limit reached" in lines[0], err
+    assert "recording stopped" in lines[0] and "readable up to byte" in lines[0], lines[0]
+    assert bag.stat().st_size <= limit
+    reader = BagReader(bag, on_damage="report")
+    msgs = list(reader.raw_messages())
+    assert reader.damages == [], [str(d) for d in reader.damages]  # ended with data end
+    assert len(msgs) > 50
+    import json
+
+    printed = json.loads(out.strip().splitlines()[-1])
+    assert printed["message_count"] == len(msgs), (printed, len(msgs))

@@ -80,5 +80,12 @@ class SerializationError(BagError, ValueError):
     the field)."""
 
 
+class BagWriteError(BagError, OSError):
+    """The bag file cannot be written (disk full, file size limit, I/O error).
+
+    ``offset`` is where the file now ends: it is cut back to the end of the last record
+    written whole, so everything before it stays readable."""
+
+
 class BagClosedError(BagError, ValueError):
     """A write on a bag writer that has already been finished."""

@@ -20,6 +20,8 @@ one write; a process killed mid-recording leaves a file whose complete chunks ar
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import io
 import os
 import threading
@@ -33,7 +35,7 @@ from mcap.writer import Writer as McapWriter
 
 from .. import __version__
 from . import _yaml, qos, schemas
-from .errors import BagClosedError, BagError, BagExistsError, SerializationError
+from .errors import BagClosedError, BagError, BagExistsError, BagWriteError, SerializationError
 from .msgdef import full_name
 
 ROSBAG2_METADATA = "rosbag2"
@@ -49,19 +51,61 @@ class _UnbufferedSink:
     RawIOBase objects in a BufferedWriter): each write reaches the OS whole."""
 
     def __init__(self, path: Path) -> None:
+        self.path = path
         self._raw = io.FileIO(path, "wb")
         self._pos = 0
+        #: The first write error (then nothing more is written).
+        self.failure: BagWriteError | None = None
 
     def write(self, data: bytes | bytearray | memoryview) -> int:
+        if self.failure is not None:
+            raise self.failure
         view = memoryview(data)
         total = len(view)
-        while view:
-            n = self._raw.write(view)
-            if n is None:  # pragma: no cover - blocking file
-                continue
-            view = view[n:]
+        try:
+            while view:
+                n = self._raw.write(view)
+                if n is None:  # pragma: no cover - blocking file
+                    continue
+                view = view[n:]
+        except OSError as exc:
+            # Cut the file back to the end of the last whole write (a record or a chunk):
+            # what was written before stays readable, nothing half-written follows it.
+            with contextlib.suppress(OSError):
+                self._raw.truncate(self._pos)
+                self._raw.seek(self._pos)
+            self.failure = BagWriteError(
+                f"{_write_problem(exc)}: nothing more is written; the bag is readable up to "
+                f"byte {self._pos}",
+                self.path,
+                self._pos,
+            )
+            raise self.failure from exc
         self._pos += total
         return total
+
+    def write_ending(self) -> bool:
+        """After a write error: try to end the file with a data-end record and an empty
+        footer (50 bytes) so that readers see a finished data section. False if even that
+        does not fit (the file then ends at its last whole record)."""
+        ending = (
+            b"\x0f"
+            + (4).to_bytes(8, "little")
+            + bytes(4)  # data end, no CRC
+            + b"\x02"
+            + (20).to_bytes(8, "little")
+            + bytes(20)  # footer, no summary
+            + b"\x89MCAP0\r\n"
+        )
+        try:
+            self._raw.write(ending)
+            os.fsync(self._raw.fileno())
+        except OSError:
+            with contextlib.suppress(OSError):
+                self._raw.truncate(self._pos)
+            return False
+        self._pos += len(ending)
+        return True
 
     def tell(self) -> int:
         return self._pos
@@ -74,6 +118,16 @@ class _UnbufferedSink:
 
     def close(self) -> None:
         self._raw.close()
+
+
+def _write_problem(exc: OSError) -> str:
+    if exc.errno == errno.ENOSPC:
+        return "disk full (No space left on device)"
+    if exc.errno == errno.EFBIG:
+        return "file size limit reached (File too large)"
+    if exc.errno == errno.EDQUOT:
+        return "disk quota exceeded"
+    return f"cannot write ({exc.strerror or exc})"
 
 
 def _compression(name: str) -> CompressionType:
@@ -377,13 +431,28 @@ class BagWriter:
             if self._finished:
                 return
             self._finished = True
+            failure = self._sink.failure
             try:
                 meta = self.bag_metadata()
-                self._mcap.add_metadata(
-                    ROSBAG2_METADATA, {"serialized_metadata": _yaml.dump(meta) + "\n"}
-                )
-                self._mcap.finish()
-                self._sink.fsync()
+                if failure is None:
+                    try:
+                        self._mcap.add_metadata(
+                            ROSBAG2_METADATA, {"serialized_metadata": _yaml.dump(meta) + "\n"}
+                        )
+                        self._mcap.finish()
+                        self._sink.fsync()
+                    except BagWriteError as exc:
+                        failure = exc
+                if failure is not None:
+                    # the summary cannot be written: end the data section if 50 bytes fit
+                    ended = self._sink.write_ending()
+                    raise BagWriteError(
+                        f"{failure.reason}; the bag was "
+                        + ("ended with a data-end record" if ended else "left as it is")
+                        + " (no summary: readers count its messages by reading it)",
+                        self.mcap_path,
+                        failure.offset,
+                    ) from None
             finally:
                 self._sink.close()
             if self.bag_dir is not None:

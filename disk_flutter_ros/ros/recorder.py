@@ -43,7 +43,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from .. import __version__
-from ..bag import BagWriter, schemas
+from ..bag import BagWriteError, BagWriter, schemas
 from ..bag.errors import BagError
 from ..bag.msgdef import full_name
 from ..vocabulary import (
@@ -168,10 +168,12 @@ class Recorder(Node):
         #: Messages without a stamp received while the clock read 0 (sim time not started):
         #: (topic, type, data), written at the first clock time.
         self.pending: list[tuple[str, str, bytes]] = []
+        #: The write error that stopped the recording (disk full), if any.
+        self.failure: BagWriteError | None = None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self.discover, clock=steady)
         if flush_interval_s > 0:
-            self.create_timer(flush_interval_s, self.writer.flush, clock=steady)
+            self.create_timer(flush_interval_s, self._flush, clock=steady)
         self.discover()
 
     def discover(self) -> None:
@@ -228,6 +230,9 @@ class Recorder(Node):
                 self.write_pending(now)
             try:
                 writer.write_raw(topic, type_name, data, now, pub)
+            except BagWriteError as exc:  # disk full: the recording stops (run() says why)
+                self.failure = self.failure or exc
+                return
             except BagError as exc:
                 self.errors += 1
                 self.get_logger().error(f"{topic}: message not recorded: {exc}")
@@ -235,6 +240,14 @@ class Recorder(Node):
             received[topic] = received.get(topic, 0) + 1
 
         return on_message
+
+    def _flush(self) -> None:
+        if self.failure is not None:
+            return
+        try:
+            self.writer.flush()
+        except BagWriteError as exc:
+            self.failure = exc
 
     def _hold(self, topic: str, type_name: str, data: bytes) -> None:
         if len(self.pending) >= MAX_PENDING:
@@ -312,7 +325,7 @@ def run(args: argparse.Namespace | Sequence[str] | None = None) -> int:
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = None if a.duration is None else time.monotonic() + float(a.duration)
-        while not stop["flag"] and context.ok():
+        while not stop["flag"] and context.ok() and node.failure is None:
             if deadline is not None and time.monotonic() >= deadline:
                 break
             executor.spin_once(timeout_sec=0.05)
@@ -322,9 +335,14 @@ def run(args: argparse.Namespace | Sequence[str] | None = None) -> int:
         code = 2
     finally:
         if writer is not None:
-            if node is not None and node.pending:
-                node.write_pending(time.time_ns())  # the clock never started
-            writer.finish()
+            try:
+                if node is not None and node.pending and node.failure is None:
+                    node.write_pending(time.time_ns())  # the clock never started
+                writer.finish()
+            except BagWriteError as exc:
+                # one line, no traceback: the recording stopped, the bag stays readable
+                sys.stderr.write(f"disk-flutter record: error: {exc}; recording stopped\n")
+                code = 2
         if node is not None:
             node.destroy_node()
         if context.ok():
@@ -333,6 +351,12 @@ def run(args: argparse.Namespace | Sequence[str] | None = None) -> int:
             signal.signal(s, h)
     if writer is not None:
         counts = writer.counts
+        if code == 2 and writer.mcap_path.exists():
+            from ..bag import summary
+
+            # what the file really holds (the messages of the chunk that did not fit are
+            # not in it): counted by reading it
+            counts = summary(writer.mcap_path, scan=True).counts
         if getattr(a, "json", False):
             out = {"bag": str(writer.path), "counts": counts, "message_count": sum(counts.values())}
             sys.stdout.write(json.dumps(out) + "\n")
