@@ -46,6 +46,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any)"
     )
+    p.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="another host name the page may be reached by (repeatable); the bound address "
+        "and the loopback names are always allowed, any other Host header gets 421",
+    )
 
 
 def namespaces(raw: Sequence[str] | None) -> tuple[str, ...]:
@@ -112,7 +120,7 @@ async def _serve(app: Any, host: str, port: int) -> None:
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``disk-flutter dashboard`` (``args.ros_args``: rclpy arguments)."""
     from .bridge import RosBridge
-    from .server import make_app
+    from .server import LOOPBACK_HOSTS, make_app, one_line_request_errors
     from .viewmodel import DashboardHub, campbell_view
 
     if not 0 <= args.port <= 65535:
@@ -128,7 +136,9 @@ def run(args: argparse.Namespace) -> int:
     bridge = RosBridge(hub, getattr(args, "ros_args", None) or [])
     bridge.start()
     try:
-        app = make_app(hub, campbell_view(fmap), healthy=bridge.alive)
+        one_line_request_errors()
+        hosts = {*LOOPBACK_HOSTS, args.host, *(getattr(args, "allow_host", None) or [])}
+        app = make_app(hub, campbell_view(fmap), healthy=bridge.alive, allowed_hosts=hosts)
         asyncio.run(_serve(app, args.host, args.port))
     except OSError as exc:  # the address is taken or cannot be bound
         raise ConfigError(

@@ -16,6 +16,13 @@ Routes (all GET):
 
 The page is served with a strict Content-Security-Policy (scripts and styles from this
 origin only, no inline script), so even a string that slipped into markup could not run.
+
+Every request must name an allowed host in its ``Host`` header (the bound address and the
+loopback names by default; more with ``--allow-host``): a DNS-rebinding page, whose
+requests carry its own name (``Host: evil.example:8771``), gets 421 and never the saws'
+status, nor a WebSocket (whose Origin must also name an allowed host). No request header
+is ever copied into a response header (the CSP's connect-src is 'self'). A malformed HTTP
+request is logged as one line, not aiohttp's traceback (:func:`one_line_request_errors`).
 """
 
 from __future__ import annotations
@@ -23,8 +30,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable, Collection
 from importlib import resources
 from typing import Any
 from urllib.parse import urlsplit
@@ -39,6 +47,31 @@ STATIC_FILES = {
 }
 PUSH_HZ = 5.0
 
+_LOG = logging.getLogger("disk_flutter_ros.dashboard")
+
+
+class _OneLine(logging.Filter):
+    """aiohttp's request errors as one line (the exception's type and text), no traceback."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.exc_info:
+            exc = record.exc_info[1]
+            record.msg = f"malformed or failed request: {type(exc).__name__}: {exc}"
+            record.msg = record.msg.replace("\n", " ")[:300]
+            record.args = ()
+            record.exc_info = None
+            record.exc_text = None
+        return True
+
+
+def one_line_request_errors() -> None:
+    """Make aiohttp log a malformed request as one line (called when the server starts;
+    idempotent)."""
+    logger = logging.getLogger("aiohttp.server")
+    if not any(isinstance(f, _OneLine) for f in logger.filters):
+        logger.addFilter(_OneLine())
+
+
 HUB: web.AppKey[DashboardHub] = web.AppKey("hub", DashboardHub)
 PUSHER: web.AppKey[asyncio.Task[None]] = web.AppKey("pusher", asyncio.Task)
 
@@ -51,13 +84,30 @@ def _dumps(obj: Any) -> str:
     return json.dumps(obj, allow_nan=False, separators=(",", ":"))
 
 
+#: Host names always allowed in the Host header (the loopback names).
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1")
+
+
+def host_name(value: str | None) -> str | None:
+    """The host name of a ``Host`` header value (``name``, ``name:port``, ``[v6]:port``),
+    lower case; None if it is not one."""
+    if not value or len(value) > 300:
+        return None
+    try:
+        parts = urlsplit("//" + value)
+        _ = parts.port  # raises ValueError on a bad port
+    except ValueError:
+        return None
+    return parts.hostname
+
+
 def _security_headers(request: web.Request) -> dict[str, str]:
-    host = request.host
+    # connect-src 'self' covers ws:// and wss:// of this origin (CSP level 3): nothing of
+    # the request (its Host header) is copied into the header
     return {
         "Content-Security-Policy": (
             "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
-            f"connect-src 'self' ws://{host} wss://{host}; base-uri 'none'; form-action 'none'; "
-            "frame-ancestors 'none'"
+            "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"
         ),
         "X-Content-Type-Options": "nosniff",
         "Referrer-Policy": "no-referrer",
@@ -71,9 +121,24 @@ def make_app(
     clock: Callable[[], float] = time.monotonic,
     healthy: Callable[[], bool] = lambda: True,
     push_hz: float = PUSH_HZ,
+    allowed_hosts: Collection[str] = LOOPBACK_HOSTS,
 ) -> web.Application:
-    """The aiohttp application (serve it with an AppRunner or aiohttp.test_utils)."""
-    app = web.Application()
+    """The aiohttp application (serve it with an AppRunner or aiohttp.test_utils).
+
+    ``allowed_hosts``: the host names a request's Host header (and a WebSocket's Origin)
+    may name; any other gets 421 Misdirected Request."""
+    allowed = frozenset(h.strip("[]").lower() for h in allowed_hosts)
+
+    @web.middleware
+    async def host_check(
+        request: web.Request, handler: Callable[[web.Request], Awaitable[web.StreamResponse]]
+    ) -> web.StreamResponse:
+        if host_name(request.headers.get("Host")) not in allowed:
+            _LOG.warning("refused a request for another host name (DNS rebinding?)")
+            return web.Response(status=421, text="this dashboard does not serve that host name\n")
+        return await handler(request)
+
+    app = web.Application(middlewares=[host_check])
     app[HUB] = hub
     sockets: set[web.WebSocketResponse] = set()
     page = _asset("index.html")
@@ -120,7 +185,10 @@ def make_app(
 
     async def ws_handler(request: web.Request) -> web.StreamResponse:
         origin = request.headers.get("Origin")
-        if origin is not None and urlsplit(origin).netloc != request.host:
+        if origin is not None and (
+            urlsplit(origin).netloc != request.host
+            or host_name(urlsplit(origin).netloc) not in allowed
+        ):
             raise web.HTTPForbidden(text="cross-origin WebSocket refused")
         ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=4096)
         await ws.prepare(request)
