@@ -99,6 +99,13 @@ def run_bounded(
     _, status, usage = os.wait4(proc.pid, 0)
     proc.returncode = os.waitstatus_to_exitcode(status)
     wall = time.monotonic() - t0
+    measured = os.environ.get("HOSTILE_MEASURE")
+    if measured:  # a record of the bounds met, for docs/reliability.md
+        with open(measured, "a") as f:
+            f.write(
+                f"{os.environ.get('PYTEST_CURRENT_TEST', '?').split(' ')[0]}\t{wall:.2f}\t"
+                f"{usage.ru_maxrss / 1024.0:.0f}\t{proc.returncode}\n"
+            )
     return Run(
         proc.returncode,
         out.decode(errors="replace"),

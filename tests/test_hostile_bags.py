@@ -575,20 +575,21 @@ def test_minus_zero_rpm_reads_zero():
     assert _rpm(math.nan) == "unknown speed" and _rpm(1055.2) == "1055 rpm"
 
 
-def test_a_huge_value_is_not_echoed_whole_in_an_error(tmp_path):
+@pytest.mark.parametrize("n", [200_000, 2_000_000])
+def test_a_huge_value_is_not_echoed_whole_in_an_error(n, tmp_path):
+    """Before: a 2M-element TOML value was echoed as a 10 MB error line. Now a file over
+    1 MiB is refused by its size, and a big value under it is quoted by its start."""
     disk = tmp_path / "huge_value.toml"
-    from disk_flutter_ros.solver.diskfile import default_disk_data  # noqa: F401
-
     text = (Path(__file__).parent.parent / "disk_flutter_ros/data/default_disk.toml").read_text()
-    text = text.replace("density_kg_m3 = 7850.0", "density_kg_m3 = [" + "1.0," * 2_000_000 + "]")
+    text = text.replace("density_kg_m3 = 7850.0", "density_kg_m3 = [" + "1.0," * n + "]")
     disk.write_text(text)
     run = run_bounded([*CLI, "map", "--disk", str(disk), "--quiet"], timeout_s=60)
     assert_clean(run)
-    assert run.code == 2
-    # before: a 10 MB error line
-    assert len(run.err) < 1000 and "density_kg_m3" in run.err and "2000000 items" in run.err, (
-        run.err[:2000]
-    )
+    assert run.code == 2 and len(run.err) < 1000, run.err[:2000]
+    if n == 200_000:
+        assert "density_kg_m3 = [1.0, 1.0" in run.err and f"list of {n} items" in run.err
+    else:
+        assert "larger than 1048576 bytes" in run.err
 
 
 def test_replay_of_good_data_is_unchanged_by_the_bounds(tmp_path, map_file):
