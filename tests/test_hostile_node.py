@@ -371,3 +371,27 @@ def test_recording_into_a_full_disk_stops_cleanly_and_keeps_the_bag(tmp_path):
 
     printed = json.loads(out.strip().splitlines()[-1])
     assert printed["message_count"] == len(msgs), (printed, len(msgs))
+
+
+def test_one_sample_frames_are_not_reported_as_thousands_of_lost_frames():
+    """Item 17 (pure, no DDS: ros/input_health.py). Before: 1-sample frames 50 ms apart
+    at 10 kHz read "4990 probe frames missing (lost on the way)"."""
+    from disk_flutter_ros.ros.input_health import InputHealth
+
+    ns, t0 = 1_000_000_000, 1_700_000_000 * 1_000_000_000
+    h = InputHealth(ns // 10)
+    one = ns // 10_000  # one sample at 10 kHz
+    for k in range(10):
+        t = t0 + k * 50_000_000
+        h.frame("p0", t, one, t + one, 1_000_000)
+    status = h.values()["input_status"]
+    assert "stamps do not fit the data" in status and "lost on the way" not in status, status
+    assert "0.449 s of probe data missing between 10 frames" in status, status
+    # a sporadic loss (one gap of 3 frames among 20) is still "dropping data"
+    h = InputHealth(ns // 10)
+    frame = 50_000_000
+    for k in [*range(10), *range(13, 23)]:
+        t = t0 + k * frame
+        h.frame("p0", t, frame, t + frame, 1_000_000)
+    status = h.values()["input_status"]
+    assert status.startswith("dropping data: 3 probe frames missing"), status
