@@ -568,7 +568,12 @@ class BagReader:
             i = buf.find(b"\x06")
             while i >= 0:
                 cand = at + i
-                if self._intact_chunk_at(st, f, cand, size):
+                if i + 9 <= len(buf):  # cheap first test from the buffer: the length fits
+                    (length,) = struct.unpack_from("<Q", buf, i + 1)
+                    plausible = cand + 9 + length <= size and length <= mc.MAX_CHUNK_BYTES + 4096
+                else:
+                    plausible = True
+                if plausible and self._intact_chunk_at(st, f, cand, size):
                     return cand
                 i = buf.find(b"\x06", i + 1)
             at += len(buf)
