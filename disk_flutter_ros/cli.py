@@ -102,11 +102,7 @@ def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> 
         tension_bands=tuple(parse_tension_band(b) for b in (args.tension_band or [])),
         max_speed_rpm=max_speed_rpm,
     )
-    from .mapcost import check_map_cost
-
-    model = DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
-    check_map_cost(model)
-    return model
+    return DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
 
 
 def _summary(fmap: Any, out: TextIO, seconds: float) -> None:
@@ -150,7 +146,10 @@ def cmd_map(args: argparse.Namespace) -> int:
         from .plots import require_matplotlib
 
         require_matplotlib("map --plot")
+    from .mapcost import check_map_cost
+
     model = load_model(args, args.rpm_max)
+    check_map_cost(model)  # a map of hours is refused with its estimate, not started
     bar = ProgressBar(sys.stderr, sys.stderr.isatty() and not args.quiet, "flutter map")
     t0 = time.perf_counter()
     fmap = compute_map(model, progress=bar)
@@ -267,6 +266,9 @@ def _map_for(args: argparse.Namespace, model: Any) -> Any:
         if fmap.model != model:
             raise MapError(f"{args.map}: made for another disk than the one given")
         return fmap
+    from .mapcost import check_map_cost
+
+    check_map_cost(model)
     return compute_map(model)
 
 

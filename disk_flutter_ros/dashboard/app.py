@@ -90,9 +90,13 @@ def load_map(args: argparse.Namespace) -> Any:
     from ..solver.diskfile import load_disk
     from ..solver.flutter_map import FlutterMap
 
+    from ..mapcost import check_map_cost
+
     if getattr(args, "map", None):
         return FlutterMap.load(args.map)
-    return compute_map(load_disk(getattr(args, "disk", None) or None))
+    model = load_disk(getattr(args, "disk", None) or None)
+    check_map_cost(model)
+    return compute_map(model)
 
 
 async def _serve(app: Any, host: str, port: int) -> None:
