@@ -86,11 +86,10 @@ def _is_loopback(host: str) -> bool:
 
 
 def load_map(args: argparse.Namespace) -> Any:
+    from ..mapcost import check_map_cost
     from ..solver.analysis import compute_map
     from ..solver.diskfile import load_disk
     from ..solver.flutter_map import FlutterMap
-
-    from ..mapcost import check_map_cost
 
     if getattr(args, "map", None):
         return FlutterMap.load(args.map)
