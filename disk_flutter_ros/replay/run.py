@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,7 +38,7 @@ from ..bag import BagError, BagReader
 from ..monitor import Assessment, Monitor, MonitorConfig
 from ..solver.flutter_map import FlutterMap
 from ..threads import blas_limited
-from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, STATE_LEVEL, State
+from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, State
 from .decimate import FIRST, MAX, MEAN, Decimator
 
 NS = 1_000_000_000
@@ -102,6 +102,8 @@ class ReplayResult:
     ground_truth: dict[str, Any] | None = None
     #: Gaps in the log times longer than the gap horizon: {"t_s", "duration_s"} (bag time).
     gaps: list[dict[str, float]] = field(default_factory=list)
+    #: Largest amplitude (m) of the dominant component seen (NaN: none).
+    peak_amplitude_m: float = math.nan
 
     def state_sequence(self) -> list[str]:
         return [e["state"] for e in self.events]
@@ -122,6 +124,22 @@ class ReplayResult:
         }
 
 
+#: How bad a state is for the saw (the worst state of a zone); the data states (STALE,
+#: SENSOR_FAULT) say nothing about the zone and rank below OK.
+_SEVERITY = {
+    State.OK: 0,
+    State.APPROACHING: 1,
+    State.RESONANCE: 2,
+    State.FLUTTER: 3,
+    State.LOCKED_IN: 4,
+}
+
+
+def _key(x: float) -> float | None:
+    """A speed (rpm) rounded to 1 rpm as a de-duplication key; None when not finite."""
+    return round(x, 0) if math.isfinite(x) else None
+
+
 def _num(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
@@ -132,7 +150,7 @@ class _Collector:
     def __init__(self, result: ReplayResult, t0_ns: int, fmap: FlutterMap) -> None:
         self.r, self.t0, self.fmap = result, t0_ns, fmap
         self.last_state: str | None = None
-        self.last_rec: tuple[float | None, int, bool] | None = None
+        self.last_rec: tuple[float | str | None, ...] | None = None
         self.zone_open: dict[str, Any] | None = None
         self.locked = False
         self.last_spectrum_end: int | None = None
@@ -149,6 +167,8 @@ class _Collector:
     def add(self, a: Assessment) -> None:
         r, t = self.r, self.t(a.stamp_ns)
         changed = a.state.value != self.last_state
+        if math.isfinite(a.amplitude_m) and not a.amplitude_m <= r.peak_amplitude_m:
+            r.peak_amplitude_m = a.amplitude_m
         self.timeline.append(
             {
                 "t_s": t,
@@ -172,9 +192,19 @@ class _Collector:
             )
             self.last_state = a.state.value
         rec = a.recommendation
-        # NaN (speed unknown) never equals itself: it is keyed as None so it de-duplicates
-        rpm_key = round(rec.recommended_rpm, 1) if math.isfinite(rec.recommended_rpm) else None
-        key = (rpm_key, rec.direction, rec.stop_recommended)
+        # A change of advice, not of the speed it follows: "stay" in a window is one
+        # advice however the speed moves inside it. NaN (speed unknown) never equals
+        # itself: it is keyed as None, so it de-duplicates.
+        key: tuple[float | str | None, ...] = (
+            (0.0, _key(rec.window_start_rpm), _key(rec.window_end_rpm))
+            if rec.direction == 0 and not rec.stop_recommended
+            else (
+                float(rec.direction),
+                _key(rec.recommended_rpm),
+                float(rec.stop_recommended),
+                rec.crossing,
+            )
+        )
         if key != self.last_rec:
             r.recommendations.append(
                 {
@@ -183,14 +213,29 @@ class _Collector:
                     "direction": rec.direction,
                     "stop_recommended": rec.stop_recommended,
                     "reason": rec.reason,
+                    "window_start_rpm": _num(rec.window_start_rpm),
+                    "window_end_rpm": _num(rec.window_end_rpm),
+                    "crossing": rec.crossing,
                 }
             )
             self.last_rec = key
         self._zones(a, t)
         if a.locked_in and not self.locked:
             r.lockins.append(
-                {"t_s": t, "freq_hz": _num(a.dominant_freq_hz), "speed_rpm": _num(a.speed_rpm)}
+                {
+                    "t_s": t,
+                    "freq_hz": _num(a.dominant_freq_hz),
+                    "speed_rpm": _num(a.speed_rpm),
+                    "zone": a.zone_label,
+                }
             )
+        if a.locked_in:
+            # The zone summary agrees with the lock-in list: the zone the lock-in is on
+            # (the nearest zone, left or not) had LOCKED_IN as its worst state.
+            for z in reversed(r.zones_entered):
+                if z["zone"] == a.zone_label:
+                    z["max_state"] = State.LOCKED_IN.value
+                    break
         self.locked = a.locked_in
         self._spectrum(a, t)
 
@@ -212,7 +257,9 @@ class _Collector:
             self.zone_open["t_leave_s"] = t
             self.zone_open = None
         zone = self.zone_open
-        if zone is not None and a.level > STATE_LEVEL[State(zone["max_state"])]:
+        if zone is not None and _SEVERITY.get(a.state, -1) > _SEVERITY.get(
+            State(zone["max_state"]), -1
+        ):
             zone["max_state"] = a.state.value
 
     def _spectrum(self, a: Assessment, t: float) -> None:
@@ -347,8 +394,10 @@ def replay(
     config: MonitorConfig | None = None,
     update_period_s: float = 0.1,
     map_source: str = "",
+    observer: Callable[[Assessment], None] | None = None,
 ) -> ReplayResult:
-    """Replay ``bags`` (in order) through a Monitor on ``fmap``."""
+    """Replay ``bags`` (in order) through a Monitor on ``fmap``; ``observer`` (if given)
+    sees every Assessment as it is made (e.g. the calibration's peak collector)."""
     monitor = Monitor(fmap, config)
     result = ReplayResult(bags=[str(b) for b in bags], map_source=map_source)
     period = round(update_period_s * NS)
@@ -389,7 +438,10 @@ def replay(
                                 }
                             )
                             next_update += skip * period
-                        collector.add(update(next_update))
+                        assessment = update(next_update)
+                        collector.add(assessment)
+                        if observer is not None:
+                            observer(assessment)
                         next_update += period
                 t_last = log_ns
                 if t_min is None or log_ns < t_min:

@@ -10,11 +10,13 @@ import numpy as np
 from ..errors import ConfigError
 from ..threads import blas_limited
 from ..vocabulary import mode_key
+from .convergence import estimate
 from .critical import (
     critical_speeds,
     describe_rigid_motion,
     free_rigid_motions,
     interlacing_check,
+    loaded_rigid_motions,
 )
 from .eigen import ModeSet, mode_set, rad_s_from_rpm
 from .flutter_map import FlutterMap
@@ -60,16 +62,32 @@ def sweep(
 
 
 def rigid_body_warnings(system: DiskSystem) -> list[str]:
+    """Plain words on the rigid-body motions: those left free (zero stiffness at every
+    speed, decided from the stiffness) and those the edge loads stiffen or soften."""
+    out = []
+    loaded = loaded_rigid_motions(system)
+    if loaded:
+        parts = ", ".join(
+            f"{name} omega^2 = {w2:.6g} rad^2/s^2"
+            + (" (statically unstable without guides)" if w2 < 0 else "")
+            for name, w2 in loaded
+        )
+        out.append(
+            f"the edge loads (dead tractions) give rigid-body motions a stiffness: {parts}. "
+            "They are not free: they are included in the critical speeds, the zones and the "
+            "interlacing bound like any mode."
+        )
     Z = free_rigid_motions(system)
     if Z.shape[1] == 0:
-        return []
+        return out
     motions = ", ".join(describe_rigid_motion(system, z) for z in Z.T)
     where = "no guides" if not system.model.guides else "the guides"
-    return [
+    out.append(
         f"rigid-body motion left free by {where}: {motions}. It has zero stiffness at every "
         "speed (a zero-frequency eigenvalue, critical at all speeds); it is physics, not a "
         "numerical artefact, and is excluded from the zones."
-    ]
+    )
+    return out
 
 
 @blas_limited
@@ -91,10 +109,26 @@ def compute_map(
     branches = track(sets, paths)
     max_rad_s = rad_s_from_rpm(top)
     crit = critical_speeds(system, max_rad_s)
-    zones, extra = find_zones(system, sets, paths, [c.rpm for c in crit], options.zones)
+    search = find_zones(
+        system,
+        sets,
+        paths,
+        [c.rpm for c in crit],
+        options.zones,
+        critical_modes=[(c.n, c.s) for c in crit],
+    )
+    zones, extra = search.zones, search.evaluations
     warnings = rigid_body_warnings(system)
+    if search.unresolved_rpm > 0:
+        warnings.append(
+            f"zone search stopped at its solve budget (zones.solve_budget_per_grid_point = "
+            f"{options.zones.solve_budget_per_grid_point}): some zone edges are bracketed only "
+            f"to {search.unresolved_rpm:.2f} rpm, not {options.zones.edge_tolerance_rpm:g} rpm"
+        )
     if any(z.open_end for z in zones):
         warnings.append(f"an instability zone reaches the end of the range ({top:g} rpm)")
+    convergence = estimate(model, system, crit, zones, top)
+    warnings.extend(convergence.warnings())
     natural = {
         mode_key(n, s): float(np.sqrt(w2) / (2 * np.pi))
         for n, modes in enumerate(system.basis.modes)
@@ -111,4 +145,5 @@ def compute_map(
         interlacing=interlacing_check(system, max_rad_s),
         warnings=tuple(warnings),
         eigen_solves=len(sets) + extra,
+        convergence=convergence,
     )
