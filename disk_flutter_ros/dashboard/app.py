@@ -46,6 +46,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any)"
     )
+    p.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="another host name the page may be reached by (repeatable); the bound address "
+        "and the loopback names are always allowed, any other Host header gets 421",
+    )
 
 
 def namespaces(raw: Sequence[str] | None) -> tuple[str, ...]:
@@ -78,13 +86,16 @@ def _is_loopback(host: str) -> bool:
 
 
 def load_map(args: argparse.Namespace) -> Any:
+    from ..mapcost import check_map_cost
     from ..solver.analysis import compute_map
     from ..solver.diskfile import load_disk
     from ..solver.flutter_map import FlutterMap
 
     if getattr(args, "map", None):
         return FlutterMap.load(args.map)
-    return compute_map(load_disk(getattr(args, "disk", None) or None))
+    model = load_disk(getattr(args, "disk", None) or None)
+    check_map_cost(model)
+    return compute_map(model)
 
 
 async def _serve(app: Any, host: str, port: int) -> None:
@@ -113,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``disk-flutter dashboard`` (``args.ros_args``: rclpy arguments)."""
     from ..vocabulary import map_id
     from .bridge import RosBridge
-    from .server import make_app
+    from .server import LOOPBACK_HOSTS, make_app, one_line_request_errors
     from .viewmodel import DashboardHub, campbell_view
 
     if not 0 <= args.port <= 65535:
@@ -129,7 +140,9 @@ def run(args: argparse.Namespace) -> int:
     bridge = RosBridge(hub, getattr(args, "ros_args", None) or [])
     bridge.start()
     try:
-        app = make_app(hub, campbell_view(fmap), healthy=bridge.alive)
+        one_line_request_errors()
+        hosts = {*LOOPBACK_HOSTS, args.host, *(getattr(args, "allow_host", None) or [])}
+        app = make_app(hub, campbell_view(fmap), healthy=bridge.alive, allowed_hosts=hosts)
         asyncio.run(_serve(app, args.host, args.port))
     except OSError as exc:  # the address is taken or cannot be bound
         raise ConfigError(
