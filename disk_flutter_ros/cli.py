@@ -582,6 +582,22 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _recorded_map_id(bag: str) -> str:
+    """The map id in the first flutter status of the bag that carries one ('' if none)."""
+    from .bag import BagReader
+    from .vocabulary import STATUS_TOPIC
+
+    try:
+        reader = BagReader(bag, on_damage="report")
+        topics = [t for t in reader.summary().topics if t.rsplit("/", 1)[-1] == STATUS_TOPIC]
+        for _topic, _type, _log_ns, msg in reader.messages(topics):
+            if getattr(msg, "map_id", ""):
+                return str(msg.map_id)
+    except DiskFlutterError:
+        return ""
+    return ""
+
+
 def _check_map_identity(path: str, fmap: Any, bag: str) -> None:
     """``--map``: refuse a map of another disk than the one the bag records (its disk model,
     or the map id of the monitor that recorded its status)."""
@@ -594,9 +610,12 @@ def _check_map_identity(path: str, fmap: Any, bag: str) -> None:
         record = read_metadata(bag).get(PROJECT_METADATA, {})
     except DiskFlutterError:
         return
-    if "disk_model" not in record:
-        return
-    theirs = map_id(model_hash(DiskModel.from_dict(json.loads(record["disk_model"]))))
+    if "disk_model" in record:
+        theirs = map_id(model_hash(DiskModel.from_dict(json.loads(record["disk_model"]))))
+    else:  # a recorded bag: the map id the live monitor published in its status
+        theirs = _recorded_map_id(bag)
+        if not theirs:
+            return
     if theirs != mine:
         raise UsageError(
             f"--map {path}: map {mine} ({fmap.model.name!r}) is of another disk than the "

@@ -194,3 +194,35 @@ def test_replay_map_of_another_disk_is_a_mismatch(tmp_path, monkeypatch, capsys,
     assert main(["replay", "b.mcap", "--map", "same.json"]) == 0
     out, _ = capsys.readouterr()
     assert f"(map {default_map.model_sha256[:16]})" in out.splitlines()[0]
+
+
+def test_replay_map_of_another_disk_than_a_recorded_monitor_used(tmp_path, capsys, default_map):
+    """A bag made by `record` carries no disk model, but the live monitor's statuses carry
+    the id of its map: `replay --map` of another disk is a MAP MISMATCH there too."""
+    from disk_flutter_ros.bag import BagWriter
+    from disk_flutter_ros.solver.analysis import compute_map
+    from disk_flutter_ros.solver.model import DiskModel
+    from disk_flutter_ros.vocabulary import map_id
+
+    d = default_map.model.to_dict()
+    d["geometry"]["thickness_m"] = 1.8e-3
+    other = compute_map(DiskModel.from_dict(d))
+    other.save(tmp_path / "other.json")
+    default_map.save(tmp_path / "same.json")
+    bag = tmp_path / "recorded.mcap"
+    status = {
+        "header": {"stamp": {"sec": 1, "nanosec": 0}, "frame_id": ""},
+        "saw_id": "saw1",
+        "state": "STALE",
+        "map_id": map_id(default_map.model_sha256),
+    }
+    with BagWriter(bag) as w:
+        w.write("/saw1/flutter_status", "disk_flutter_msgs/msg/FlutterStatus", status, 10**9)
+        w.write("/saw1/spindle_speed", "disk_flutter_msgs/msg/SpindleSpeed", {}, 2 * 10**9)
+    code = main(["replay", str(bag), "--map", str(tmp_path / "other.json")])
+    _, err = capsys.readouterr()
+    assert code == 2 and "MAP MISMATCH" in err and map_id(other.model_sha256) in err
+    assert map_id(default_map.model_sha256) in err
+    main(["replay", str(bag), "--map", str(tmp_path / "same.json")])
+    _, err = capsys.readouterr()
+    assert "MAP MISMATCH" not in err
