@@ -98,10 +98,9 @@ _SPEED_CLOCK_KEY = ("speed", "clock")
 
 #: Speed samples that differ by more than SPEED_JUMP_MIN_RPM at a rate above
 #: MAX_SPEED_SLEW_RPM_S (a saw spindle takes seconds to change by 1000 rpm), one way and
-#: back within SPEED_FLIP_WINDOW_S, come from contradictory sources.
+#: back at the next sample, come from contradictory sources.
 SPEED_JUMP_MIN_RPM = 300.0
 MAX_SPEED_SLEW_RPM_S = 2000.0
-SPEED_FLIP_WINDOW_S = 1.0
 
 #: A probe learned from the data (not in expected_probes) is forgotten after this many
 #: probe timeouts without a frame while another probe is live.
@@ -190,8 +189,8 @@ class Monitor:
         self._accel_window_ns = round(cfg.speed_trend_window_s * NS_PER_S)
         self._rec_cache: tuple[float, Recommendation] | None = None
         self._lines_cache: tuple[float, LineTable] = (math.nan, _NO_LINES)
-        #: The last jump of the speed: (stamp ns, sign, from rpm, to rpm).
-        self._speed_jump: tuple[int, int, float, float] | None = None
+        #: A speed sample that jumped, held until the next confirms it: (stamp ns, rpm).
+        self._held_speed: tuple[int, float] | None = None
 
     # -- read-only views -----------------------------------------------------------------
     @property
@@ -273,31 +272,42 @@ class Monitor:
                 f"speed: {what} stamp ({(t - last[0]) / NS_PER_S:+.3f} s from the previous)",
             )
             return
-        if last is not None:
-            self._speed_jump_check(t, v, last)
+        if last is not None and self._speed_held(t, v, last):
+            self._faults.clear_source(src, _SPEED_KINDS)
+            return
         self._speed.append(t, v)
         self._faults.clear_source(src, _SPEED_KINDS)
 
-    def _speed_jump_check(self, t: int, v: float, last: tuple[int, float]) -> None:
-        """Two sources of the speed (a second publisher on the topic) show as samples that
-        jump faster than a spindle can change speed, one way and then back within
-        ``SPEED_FLIP_WINDOW_S``: a fault, named, held ``fault_hold_s`` after the last flip.
-        One step that stays (a speed that really changed) is no fault."""
-        dv = v - last[1]
-        dt = (t - last[0]) / NS_PER_S
-        if abs(dv) <= SPEED_JUMP_MIN_RPM or abs(dv) <= MAX_SPEED_SLEW_RPM_S * dt:
-            return
-        sign = 1 if dv > 0 else -1
-        prev = self._speed_jump
-        self._speed_jump = (t, sign, last[1], v)
-        if prev is not None and prev[1] == -sign and t - prev[0] <= SPEED_FLIP_WINDOW_S * NS_PER_S:
-            lo, hi = sorted((v, last[1]))
-            self._faults.pulse(
-                ("speed", "sources"),
-                f"speed: contradictory speed sources: samples alternate between {lo:.0f} and "
-                f"{hi:.0f} rpm {dt:.3f} s apart, faster than a spindle changes speed (more "
-                "than one publisher of the speed?)",
-            )
+    @staticmethod
+    def _jump(a: tuple[int, float], b: tuple[int, float]) -> bool:
+        """Speed ``b`` differs from ``a`` more than a spindle can change in between."""
+        dv = abs(b[1] - a[1])
+        return dv > SPEED_JUMP_MIN_RPM and dv > MAX_SPEED_SLEW_RPM_S * (b[0] - a[0]) / NS_PER_S
+
+    def _speed_held(self, t: int, v: float, last: tuple[int, float]) -> bool:
+        """A sample that jumps faster than a spindle can is held until the next one
+        confirms it (then both are taken: a real step costs one sample of delay); if the
+        next one is back near the speed before, the two come from contradictory sources (a
+        second publisher on the topic): a fault, named, held ``fault_hold_s``, and the held
+        sample is dropped. True: ``(t, v)`` is held (not taken now)."""
+        held, self._held_speed = self._held_speed, None
+        if held is not None:
+            if not self._jump(held, (t, v)):
+                self._speed.append(*held)  # confirmed: a real change of speed
+                return False
+            if not self._jump(last, (t, v)):
+                lo, hi = sorted((held[1], last[1]))
+                self._faults.pulse(
+                    ("speed", "sources"),
+                    f"speed: contradictory speed sources: samples alternate between {lo:.0f} "
+                    f"and {hi:.0f} rpm {(t - held[0]) / NS_PER_S:.3f} s apart, faster than a "
+                    "spindle changes speed (more than one publisher of the speed?)",
+                )
+                return False
+        if self._jump(last, (t, v)):
+            self._held_speed = (t, v)
+            return True
+        return False
 
     def _ahead_of_clock(self, stamp: int, timeout_s: float) -> str | None:
         """Why data stamped ``stamp`` (ns) is refused as being from the future, or None.
