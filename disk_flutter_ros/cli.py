@@ -340,7 +340,7 @@ def unique_labels(ms: Any, system: Any) -> list[str]:
     """
     import numpy as np
 
-    from .solver.eigen import Wave, mode_label, mode_shares
+    from .solver.eigen import mode_shares, wave_label
 
     labels = ms.labels()
     s_max = int(system.dofs.s.max())
@@ -353,14 +353,7 @@ def unique_labels(ms: Any, system: Any) -> list[str]:
     taken = set(labels)
 
     def label_of(j: int, key: int) -> str:
-        n, s = divmod(key, s_max + 1)
-        if n == 0:
-            wave = Wave.ST
-        elif ms.freq_hz[j] * 2 * math.pi > n * ms.speed_rad_s:
-            wave = Wave.FW
-        else:
-            wave = Wave.RW if ms.energy[j] < 0 else Wave.BW
-        return mode_label(wave, n, s)
+        return wave_label(ms, j, *divmod(key, s_max + 1))
 
     for lab, js in by_label.items():
         if len(js) < 2:

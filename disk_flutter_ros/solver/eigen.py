@@ -123,6 +123,12 @@ def next_label(ms: ModeSet, system: DiskSystem, j: int) -> str:
     part[int(ms.n[j]) * (s_max + 1) + int(ms.s[j])] = -1.0
     key = int(np.argmax(part))
     n, s = divmod(key, s_max + 1)
+    return wave_label(ms, j, n, s)
+
+
+def wave_label(ms: ModeSet, j: int, n: int, s: int) -> str:
+    """Label of eigenvalue j read as plate mode (n, s): ST for n = 0, FW when it turns
+    faster than n Omega, else BW or, with negative Krein energy, RW."""
     if n == 0:
         wave = Wave.ST
     elif ms.freq_hz[j] * 2 * np.pi > n * ms.speed_rad_s:

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from ..errors import ConfigError
+from .checks import number as _number
 from .prestress import TensioningBand, Thermal, bands_from_list, thermal_from_dict
 
 # Physical ranges (issue 18): wide enough for any saw blade (steel: E 2e11 Pa, 7850 kg/m^3;
@@ -30,15 +31,6 @@ MAX_STIFFNESS_N_M = 1e10
 MAX_DAMPING_N_S_M = 1e7
 MAX_TRACTION_PA = 1e10
 MAX_RADIUS_M = 10.0
-
-
-def _number(path: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(path, value, "must be a number")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ConfigError(path, value, "must be finite")
-    return x
 
 
 def _check(path: str, value: object, ok: bool, reason: str) -> None:

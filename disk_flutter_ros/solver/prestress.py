@@ -29,7 +29,6 @@ Disk-file sections (keys are a contract)::
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,20 +37,12 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
+from .checks import number as _finite
 
 FloatArray = npt.NDArray[np.float64]
 
 #: Steel's linear expansion coefficient (1/K), the default of [thermal].
 STEEL_EXPANSION_1_K = 1.2e-5
-
-
-def _finite(path: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(path, value, "must be a number")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ConfigError(path, value, "must be finite")
-    return x
 
 
 @dataclass(frozen=True)
