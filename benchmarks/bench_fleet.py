@@ -44,7 +44,7 @@ from disk_flutter_ros.solver.analysis import compute_map  # noqa: E402
 from disk_flutter_ros.solver.diskfile import load_disk  # noqa: E402
 from disk_flutter_ros.threads import limit_process  # noqa: E402
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: map files carry content_sha256 (issue 18)
 GOAL = 1.8
 MILL_DAY_H = 20 * 24.0
 
