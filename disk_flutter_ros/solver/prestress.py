@@ -212,8 +212,14 @@ def eigenstrain(
     """The total in-plane eigenstrain e*(r) (alpha T(r) plus the bands), dimensionless."""
     r = np.asarray(r, dtype=float)
     k, p, q = _segments(a, b, thermal, bands)
-    i = np.clip(np.searchsorted(k, r, side="right") - 1, 0, p.size - 1)
+    i = _segment_index(k, r)
     return p[i] + q[i] * r
+
+
+def _segment_index(k: FloatArray, r: FloatArray) -> npt.NDArray[np.intp]:
+    """Index of the segment (k_i, k_i+1) holding each r (the ends clipped to the first and
+    last segments)."""
+    return np.clip(np.searchsorted(k, r, side="right") - 1, 0, k.size - 2)
 
 
 def _integral(r: FloatArray, k: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
@@ -226,7 +232,7 @@ def _integral(r: FloatArray, k: FloatArray, p: FloatArray, q: FloatArray) -> Flo
     cumulative = np.concatenate(
         ([0.0], np.cumsum(antiderivative(seg, k[1:]) - antiderivative(seg, k[:-1])))
     )
-    i = np.clip(np.searchsorted(k, r, side="right") - 1, 0, p.size - 1)
+    i = _segment_index(k, r)
     return cumulative[i] + antiderivative(i, r) - antiderivative(i, k[i])
 
 
@@ -244,7 +250,8 @@ def eigenstrain_stress(
     k, p, q = _segments(a, b, thermal, bands)
     Ir = _integral(r, k, p, q)
     Ib = float(_integral(np.array([b]), k, p, q)[0])
-    e = eigenstrain(r, a, b, thermal, bands)
+    i = _segment_index(k, r)
+    e = p[i] + q[i] * r  # e*(r), from the same segments
     E = youngs_modulus_pa
     sr = E * ((r**2 - a**2) / ((b**2 - a**2) * r**2) * Ib - Ir / r**2)
     st = E * ((r**2 + a**2) / ((b**2 - a**2) * r**2) * Ib + Ir / r**2 - e)

@@ -164,9 +164,12 @@ def _guide_matrices(sysm: DiskSystem) -> tuple[FloatArray, FloatArray]:
 PRESTRESS_POINTS_PER_SEGMENT = 16
 
 
-def _prestress_stiffness(basis: PlateBasis, model: DiskModel, n: int) -> FloatArray:
-    """Membrane stiffness of the eigenstrain stresses for nodal number n, integrated by
-    Gauss segment by segment between the knots (band edges, temperature radii).
+def _prestress_quadrature(
+    model: DiskModel,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Gauss points r and weights w (for int f(r) r dr) segment by segment between the
+    eigenstrain's knots (band edges, temperature radii), and the eigenstrain stresses
+    sigma_r, sigma_theta there: the same for every nodal number.
 
     The stresses jump at a band's edges; one Gauss rule over the whole annulus would not
     see the jumps and, for example, give the rigid tilt a spurious stiffness (about 1e-4 of
@@ -174,15 +177,27 @@ def _prestress_stiffness(basis: PlateBasis, model: DiskModel, n: int) -> FloatAr
     smooth and the rule is exact to round-off.
     """
     g = model.geometry
-    a, b, h = g.inner_radius_m, g.outer_radius_m, g.thickness_m
+    a, b = g.inner_radius_m, g.outer_radius_m
     k = knots(a, b, model.thermal, model.tensioning)
     x, wx = legendre.leggauss(PRESTRESS_POINTS_PER_SEGMENT)
     lo, hi = k[:-1, None], k[1:, None]
     r = (0.5 * (hi - lo) * x + 0.5 * (hi + lo)).ravel()
-    w = (0.5 * (hi - lo) * wx).ravel() * r  # int f(r) r dr
+    w = (0.5 * (hi - lo) * wx).ravel() * r
     sr, st = eigenstrain_stress(
         r, a, b, model.material.youngs_modulus_pa, model.thermal, model.tensioning
     )
+    return r, w, sr, st
+
+
+def _prestress_stiffness(
+    basis: PlateBasis,
+    n: int,
+    h: float,
+    quadrature: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> FloatArray:
+    """Membrane stiffness of the eigenstrain stresses for nodal number n, on the
+    segment-wise rule of :func:`_prestress_quadrature`."""
+    r, w, sr, st = quadrature
     R = basis.shape(n, r)
     R1 = basis.shape(n, r, 1)
     c = h * angular_factor(n)
@@ -203,6 +218,7 @@ def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
     si = edge_load_stress(r, a, b, 1.0, 0.0)
     so = edge_load_stress(r, a, b, 0.0, 1.0)
     has_prestress = model.thermal is not None or bool(model.tensioning)
+    pre_quadrature = _prestress_quadrature(model) if has_prestress else None
 
     omega2 = np.empty(m)
     keys = ("cent", "inner", "outer", "pre")
@@ -212,7 +228,11 @@ def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
         kc = membrane_stiffness(basis, n, *sc)
         ki = membrane_stiffness(basis, n, *si)
         ko = membrane_stiffness(basis, n, *so)
-        kp = _prestress_stiffness(basis, model, n) if has_prestress else np.zeros_like(ko)
+        kp = (
+            np.zeros_like(ko)
+            if pre_quadrature is None
+            else _prestress_stiffness(basis, n, g.thickness_m, pre_quadrature)
+        )
         for kind in (0,) if n == 0 else (0, 1):
             idx = np.flatnonzero((dofs.n == n) & (dofs.kind == kind))
             omega2[idx] = basis.modes[n].omega2
