@@ -283,12 +283,21 @@ def calibrate(
             m = with_parameter(m, n, float(v))
         return m
 
+    last: dict[bytes, list[FloatArray]] = {}
+
     def predicted(z: FloatArray, near: FloatArray) -> FloatArray:
-        """Model frequency nearest to each of ``near`` (Hz) at parameters z."""
-        tables = model_frequencies(at(x0 + z * scale), speeds.tolist())
-        evaluations[0] += 1
-        if progress is not None:
-            progress(evaluations[0])
+        """Model frequency nearest to each of ``near`` (Hz) at parameters z. The tables of
+        the last z are kept: least_squares asks for the Jacobian at the point whose
+        residuals it has just computed, which would otherwise solve the model twice."""
+        key = np.asarray(z, dtype=float).tobytes()
+        tables = last.get(key)
+        if tables is None:
+            tables = model_frequencies(at(x0 + z * scale), speeds.tolist())
+            last.clear()
+            last[key] = tables
+            evaluations[0] += 1
+            if progress is not None:
+                progress(evaluations[0])
         return np.array([_nearest(tables[k], f) for k, f in zip(which, near, strict=True)])
 
     def residuals(z: FloatArray) -> FloatArray:
