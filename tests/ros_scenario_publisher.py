@@ -47,6 +47,14 @@ def main() -> None:
     pub_speed = node.create_publisher(SpindleSpeed, SPEED_TOPIC, qos.SENSOR)
     pub_probe = node.create_publisher(ProbeFrame, PROBE_TOPIC, qos.PROBES)
     rng = np.random.default_rng(7)
+    # The scenario's clock starts once the node subscribes to both topics: on a loaded
+    # machine discovery can take seconds, and phase 1 must not run before anyone listens.
+    deadline = time.monotonic() + 60.0
+    while pub_speed.get_subscription_count() == 0 or pub_probe.get_subscription_count() == 0:
+        if time.monotonic() > deadline:
+            raise SystemExit("scenario publisher: no subscriber on speed/probes within 60 s")
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print("scenario publisher: subscribers matched, starting", flush=True)
     t0 = time.monotonic()
     stamp0 = node.get_clock().now().nanoseconds
     k = 0  # frame index

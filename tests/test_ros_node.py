@@ -28,6 +28,12 @@ def map_file(default_map, tmp_path_factory):
     return path
 
 
+def logs(seen, *paths):
+    """The states seen and the tail of each child's log, for a failure message."""
+    tails = [f"--- {p.name}\n" + "\n".join(p.read_text().splitlines()[-30:]) for p in paths]
+    return "\n".join([f"states: {seen[-10:]}", *tails])
+
+
 def levels(msgs):
     return [
         m.status[0].level[0] if isinstance(m.status[0].level, bytes) else m.status[0].level
@@ -66,9 +72,10 @@ def test_node_warns_then_errors_then_goes_stale(map_file, default_map, tmp_path)
             )
             states = lambda: [s for _, s in listener.states(status_topic)]  # noqa: E731
             diag = listener.received["/diagnostics"]
-            assert listener.spin_until(lambda: "FLUTTER" in states() and 2 in levels(diag), 30.0), (
-                states()
+            flutter_seen = listener.spin_until(
+                lambda: "FLUTTER" in states() and 2 in levels(diag), 90.0
             )
+            assert flutter_seen, logs(states(), tmp_path / "pub.log", tmp_path / "node.log")
             t_error = time.monotonic()
             seen = states()
             first_warn = seen.index("APPROACHING")
