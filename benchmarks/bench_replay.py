@@ -38,7 +38,7 @@ sys.path.insert(0, str(REPO))
 from disk_flutter_ros.bag import read_messages  # noqa: E402
 from disk_flutter_ros.replay import replay  # noqa: E402
 from disk_flutter_ros.sim import SimConfig, Simulator, parse_profile  # noqa: E402
-from disk_flutter_ros.simbag import run_metadata, write_sim_bag  # noqa: E402
+from disk_flutter_ros.sim.to_bag import run_metadata, write_sim_bag  # noqa: E402
 from disk_flutter_ros.solver.analysis import compute_map  # noqa: E402
 from disk_flutter_ros.solver.diskfile import load_disk  # noqa: E402
 from disk_flutter_ros.solver.flutter_map import FlutterMap  # noqa: E402

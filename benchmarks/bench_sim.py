@@ -37,7 +37,7 @@ from disk_flutter_ros.sim import (
     build_scenario,
     parse_profile,
 )
-from disk_flutter_ros.simbag import write_sim_bag
+from disk_flutter_ros.sim.to_bag import write_sim_bag
 from disk_flutter_ros.solver.analysis import compute_map
 from disk_flutter_ros.solver.diskfile import load_disk
 from disk_flutter_ros.solver.system import assemble

@@ -65,7 +65,7 @@ def shift(minutes: float) -> str:
 def write_bag(path: Path, minutes: float) -> dict[str, int]:
     """The simulator's shift into ``path`` (run in a child process); the counts written."""
     from disk_flutter_ros.sim import SimConfig, Simulator, default_probes, parse_profile
-    from disk_flutter_ros.simbag import run_metadata, write_sim_bag
+    from disk_flutter_ros.sim.to_bag import run_metadata, write_sim_bag
     from disk_flutter_ros.solver.diskfile import load_disk
 
     model = load_disk()
@@ -277,10 +277,10 @@ def main(argv: list[str] | None = None) -> int:
         )
         episodes = []
         for e, nxt in zip(result.events, [*result.events[1:], None], strict=True):
-            if e["state"] not in ("OK", "STALE"):
-                t_end = nxt["t_s"] if nxt is not None else result.duration_s
-                rpm = e["speed_rpm"] if e["speed_rpm"] is not None else float("nan")
-                episodes.append(f"{e['state']} {e['t_s']:.0f}+{t_end - e['t_s']:.0f} s @{rpm:.0f}")
+            if e.state not in ("OK", "STALE"):
+                t_end = nxt.t_s if nxt is not None else result.duration_s
+                rpm = e.speed_rpm if e.speed_rpm is not None else float("nan")
+                episodes.append(f"{e.state.value} {e.t_s:.0f}+{t_end - e.t_s:.0f} s @{rpm:.0f}")
         print(f"  not-OK episodes ({len(episodes)}): " + "; ".join(episodes[:12]))
         print(f"  damages: {result.errors or 'none'}")
         ok = ok and not result.errors

@@ -18,7 +18,7 @@ from typing import Any, TextIO
 
 from .errors import ConfigError, DiskFlutterError, MissingDependencyError, UsageError, printable
 from .threads import limit_process
-from .vocabulary import SCENARIO_NAMES, map_id
+from .vocabulary import DEFAULT_NAMESPACE, DEFAULT_SAW_ID, SCENARIO_NAMES
 
 #: Figure formats ``map --plot`` writes (matplotlib's, by the file's suffix).
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
@@ -244,54 +244,6 @@ def load_model(args: argparse.Namespace, max_speed_rpm: float | None = None) -> 
     return DiskModel.from_dict(over.apply(read_disk_data(args.disk)))
 
 
-def _summary(fmap: Any, out: TextIO, seconds: float) -> None:
-    m = fmap.model
-    g = m.geometry
-    out.write(f"{m.name}\n")
-    out.write(
-        f"  {2 * g.outer_radius_m * 1e3:.0f} mm x {g.thickness_m * 1e3:.2f} mm, spline radius "
-        f"{g.inner_radius_m * 1e3:.0f} mm, {len(m.guides)} guide pads; map 0-{fmap.max_rpm:g} "
-        f"rpm in {seconds:.2f} s ({fmap.eigen_solves} eigen solves)\n"
-    )
-    out.write("Critical speeds (guided):\n")
-    for c in fmap.critical_speeds:
-        out.write(f"  ({c.n},{c.s})  {c.rpm:8.1f} rpm\n")
-    if not fmap.critical_speeds:
-        out.write("  none in range\n")
-    out.write("Instability zones:\n")
-    for z in fmap.zones:
-        end = f"{z.end_rpm:8.1f}" + (" (range end)" if z.open_end else "")
-        out.write(
-            f"  {z.kind:10s} {z.start_rpm:8.1f} - {end} rpm  {' + '.join(z.modes):18s} "
-            f"{z.frequency_hz:7.2f} Hz  max growth {z.max_growth_rate_1_s:.3g} 1/s\n"
-        )
-    if not fmap.zones:
-        out.write("  none in range\n")
-    out.write(interlacing_line(fmap) + "\n")
-    for w in fmap.warnings:
-        out.write(f"warning: {w}\n")
-
-
-def interlacing_line(fmap: Any) -> str:
-    """The interlacing check (2018) in words; on a disk with a free rigid motion (critical
-    at every speed) it says why the bound tells nothing there."""
-    i = fmap.interlacing
-    first = "none in range" if i.first_critical_rpm is None else f"{i.first_critical_rpm:.1f} rpm"
-    bound = "beyond range" if i.bound_rpm is None else f"{i.bound_rpm:.1f} rpm"
-    line = (
-        f"Interlacing (2018): first critical {first} <= bound {bound} "
-        f"({i.constraints} point constraints): {'holds' if i.holds else 'VIOLATED'}"
-    )
-    free = i.first_critical_rpm is not None and i.first_critical_rpm < 0.5
-    if free:
-        line += (
-            " -- not informative here: the disk keeps a free rigid-body motion (axial "
-            "translation or tilt, zero stiffness), which is critical at every speed, so the "
-            "first critical speed and the bound are both 0 rpm; add or move guides to hold it"
-        )
-    return line
-
-
 def cmd_map(args: argparse.Namespace) -> int:
     from .solver.analysis import compute_map
 
@@ -301,7 +253,7 @@ def cmd_map(args: argparse.Namespace) -> int:
         from .plots import require_matplotlib
 
         require_matplotlib("map --plot")
-    from .mapcost import check_map_cost
+    from .solver.cost import check_map_cost
 
     model = load_model(args, args.rpm_max)
     check_map_cost(model)  # a map of hours is refused with its estimate, not started
@@ -322,7 +274,7 @@ def cmd_map(args: argparse.Namespace) -> int:
         json.dump(d, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
-        _summary(fmap, sys.stdout, seconds)
+        sys.stdout.write(fmap.summary(seconds))
         for what, path in (("map", args.out), ("Campbell plot", args.plot)):
             if path:
                 sys.stdout.write(f"{what} written to {path}\n")
@@ -461,19 +413,9 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 def _map_for(args: argparse.Namespace, model: Any) -> Any:
     """The flutter map: --map FILE (checked against the disk) or computed for ``model``."""
-    from .errors import MapError
-    from .solver.analysis import compute_map
-    from .solver.flutter_map import FlutterMap
+    from .solver.resolve import resolve_map
 
-    if getattr(args, "map", None):
-        fmap = FlutterMap.load(args.map)
-        if fmap.model != model:
-            raise MapError(f"{args.map}: made for another disk than the one given")
-        return fmap
-    from .mapcost import check_map_cost
-
-    check_map_cost(model)
-    return compute_map(model)
+    return resolve_map(getattr(args, "map", None), model, model_source="the disk given").flutter_map
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -548,7 +490,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
             wait_for_subscribers=args.wait_for_subscribers,
         )
     else:
-        from .simbag import run_metadata, write_sim_bag
+        from .sim.to_bag import run_metadata, write_sim_bag
 
         def metadata() -> dict[str, Any]:
             truth = (
@@ -591,56 +533,36 @@ def _recorded_map_id(bag: str) -> str:
     return ""
 
 
-def _check_map_identity(path: str, fmap: Any, bag: str) -> None:
-    """``--map``: refuse a map of another disk than the one the bag records (its disk model,
-    or the map id of the monitor that recorded its status)."""
-    from .bag import PROJECT_METADATA, read_metadata
-    from .solver.flutter_map import model_hash
-    from .solver.model import DiskModel
-
-    mine = map_id(fmap.model_sha256)
-    try:
-        record = read_metadata(bag).get(PROJECT_METADATA, {})
-    except DiskFlutterError:
-        return
-    if "disk_model" in record:
-        theirs = map_id(model_hash(DiskModel.from_dict(json.loads(record["disk_model"]))))
-    else:  # a recorded bag: the map id the live monitor published in its status
-        theirs = _recorded_map_id(bag)
-        if not theirs:
-            return
-    if theirs != mine:
-        raise UsageError(
-            f"--map {path}: map {mine} ({fmap.model.name!r}) is of another disk than the "
-            f"bag {bag} was recorded on (map {theirs}): MAP MISMATCH; leave out --map to "
-            "use the bag's own disk model"
-        )
-
-
 def replay_map(args: argparse.Namespace, bag: str) -> tuple[Any, str]:
-    """The map for a replay: --map, --disk, the disk model in the bag, else the default."""
+    """The map for a replay: --map (checked against the bag's disk: its recorded disk
+    model, or the map id of the monitor that recorded its status), else computed for
+    --disk, the disk model in the bag, else the default disk."""
     from .bag import PROJECT_METADATA, read_metadata
-    from .mapcost import check_map_cost
-    from .solver.analysis import compute_map
     from .solver.diskfile import load_disk
-    from .solver.flutter_map import FlutterMap
+    from .solver.resolve import DEFAULT_DISK_SOURCE, Identity, resolve_map
 
-    if args.map:
-        fmap = FlutterMap.load(args.map)
-        _check_map_identity(args.map, fmap, bag)
-        return fmap, f"map file {args.map} (map {map_id(fmap.model_sha256)})"
-    if args.disk:
-        model = load_disk(args.disk)
-        check_map_cost(model)
-        return compute_map(model), f"disk file {args.disk}"
     try:
         record = read_metadata(bag).get(PROJECT_METADATA, {})
     except DiskFlutterError:
         record = {}
-    if "disk_model" in record:
+    model, source, expected = None, DEFAULT_DISK_SOURCE, []
+    if args.disk:
+        model, source = load_disk(args.disk), f"disk file {args.disk}"
+    elif "disk_model" in record:
         model = bag_disk_model(bag, record["disk_model"])
-        return compute_map(model), "disk model recorded in the bag"
-    return compute_map(load_disk()), "embedded default disk"
+        source = "disk model recorded in the bag"
+    elif args.map:  # a recorded bag: the map id the live monitor published in its status
+        theirs = _recorded_map_id(bag)
+        if theirs:
+            expected.append(Identity(theirs, f"the bag {bag} was recorded on"))
+    got = resolve_map(
+        args.map,
+        model,
+        model_source=source,
+        expected=expected,
+        hint="leave out --map to use the bag's own disk model",
+    )
+    return got.flutter_map, got.source
 
 
 #: Longest ``disk_model`` metadata text a replay parses (the default disk's is about 1 KB).
@@ -650,10 +572,10 @@ MAX_DISK_MODEL_TEXT = 1 << 20
 def bag_disk_model(bag: str, text: str) -> Any:
     """The disk model a bag's metadata records, validated and bounded: bad or deeply nested
     JSON, a model that does not validate, or one whose map would take long (more than
-    mapcost.MAX_BAG_MODES modes) is refused with one line naming the bag and asking for
+    solver.cost.MAX_BAG_MODES modes) is refused with one line naming the bag and asking for
     --map or --disk (a bag is a file: it does not get to order an hour of computing)."""
     from .errors import MapError
-    from .mapcost import MAX_BAG_MODES, check_map_cost
+    from .solver.cost import MAX_BAG_MODES, check_map_cost
     from .solver.model import DiskModel
 
     hint = "give --map MAP_JSON or --disk FILE"
@@ -691,8 +613,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         return 0
     from pathlib import Path
 
+    from .plots.report import write_report
     from .replay import recording_runs, replay
-    from .replay.report import write_report
 
     for bag in args.bags:
         _bag_input(bag)
@@ -778,14 +700,13 @@ def _print_replay(result: Any, wall: float, source: str) -> None:
         f" on the map of the {printable(source)}\n"
     )
     for e in result.events:
-        rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:8.1f} rpm"
+        rpm = "" if e.speed_rpm is None else f"{e.speed_rpm:8.1f} rpm"
         sys.stdout.write(
-            f"  {e['t_s']:8.2f} s {rpm:>12s}  {e['state']:12s} {printable(e['message'])}\n"
+            f"  {e.t_s:8.2f} s {rpm:>12s}  {e.state.value:12s} {printable(e.message)}\n"
         )
     for z in result.zones_entered:
         sys.stdout.write(
-            f"  zone entered: {z['zone']} at {z['t_enter_s']:.1f} s "
-            f"(worst state {z['max_state']})\n"
+            f"  zone entered: {z.zone} at {z.t_enter_s:.1f} s (worst state {z.max_state.value})\n"
         )
     for err in result.errors:
         sys.stdout.write(f"  error: {printable(err)}\n")
@@ -1029,8 +950,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --ros: start once the speed and probe topics have N subscribers each "
         "(at most 30 s), so none misses the start (default: start at once)",
     )
-    p.add_argument("--namespace", default="/saw1", help="the saw's namespace")
-    p.add_argument("--saw-id", default="saw1")
+    p.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="the saw's namespace")
+    p.add_argument("--saw-id", default=DEFAULT_SAW_ID)
     p.add_argument("--json", action="store_true", help="print message counts as JSON")
     p.set_defaults(func=cmd_sim, takes_ros_args=True)
 

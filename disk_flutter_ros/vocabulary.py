@@ -1,4 +1,4 @@
-"""The shared vocabulary: wave labels, alarm states and levels, topic names.
+"""The shared vocabulary: wave labels, alarm states and levels, topic names, time units.
 
 Everything that more than one layer spells out lives here, once.
 """
@@ -6,6 +6,7 @@ Everything that more than one layer spells out lives here, once.
 from __future__ import annotations
 
 from enum import IntEnum, StrEnum
+from typing import Any
 
 
 class Wave(StrEnum):
@@ -21,6 +22,24 @@ class Wave(StrEnum):
     BW = "BW"
     RW = "RW"
     ST = "ST"
+
+
+class ZoneKind(StrEnum):
+    """Kind of instability zone: FLUTTER (a complex pair with sigma > 0: the travelling
+    waves of two modes merge) or DIVERGENCE (a real eigenvalue > 0: a backward wave
+    past its critical speed standing still)."""
+
+    FLUTTER = "flutter"
+    DIVERGENCE = "divergence"
+
+
+class PeakKind(StrEnum):
+    """What explains a measured spectral peak: a predicted LINE of the map, RUNOUT (a
+    multiple of the running speed), or nothing (UNEXPLAINED)."""
+
+    LINE = "line"
+    RUNOUT = "runout"
+    UNEXPLAINED = "unexplained"
 
 
 def mode_label(wave: Wave | str, n: int, s: int) -> str:
@@ -86,6 +105,21 @@ SCENARIO_NAMES = (
     "cutting",
     "saturating-flutter",
 )
+
+# -- time: stamps are integer nanoseconds inside ---------------------------------------------
+NS_PER_S = 1_000_000_000
+
+
+def stamp_ns(stamp: Any) -> int:
+    """A ROS stamp (``builtin_interfaces/Time``: ``sec``, ``nanosec``, from rclpy or a bag
+    reader) as integer ns."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def stamp_fields(ns: int) -> dict[str, int]:
+    """Integer ns as the fields of a ROS stamp (``sec``, ``nanosec``)."""
+    return {"sec": ns // NS_PER_S, "nanosec": ns % NS_PER_S}
+
 
 # -- ROS names (relative topics live in the saw's namespace) ---------------------------------
 DEFAULT_NAMESPACE = "/saw1"

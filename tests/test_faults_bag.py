@@ -237,7 +237,7 @@ def test_replay_of_a_bag_missing_a_topic(missing, bag_map, tmp_path):
     result = replay([path], bag_map, CFG)
     assert set(result.state_sequence()) == {"STALE"}  # never OK without that stream
     words = "no probe data" if missing == PROBES else "no speed received"
-    assert all(words in e["message"] for e in result.events), result.events
+    assert all(words in e.message for e in result.events), result.events
     present = {t for t, c in result.message_counts.items() if c["present"]}
     assert missing not in present
     assert result.errors == [

@@ -44,14 +44,14 @@ def truth_of(bag: Path) -> dict:
 def state_at(events, t):
     current = None
     for e in events:
-        if e["t_s"] <= t:
-            current = e["state"]
+        if e.t_s <= t:
+            current = e.state
     return current
 
 
 def states_between(events, t0, t1):
     out = {state_at(events, t0)}
-    out |= {e["state"] for e in events if t0 <= e["t_s"] <= t1}
+    out |= {e.state for e in events if t0 <= e.t_s <= t1}
     return out - {None}
 
 
@@ -95,7 +95,7 @@ def test_replay_of_each_bag_gives_its_ground_truth(name, bag_map):
     if truth["zones_crossed"]:
         assert zones, name
     else:
-        assert not any(z["max_state"] in ("FLUTTER", "LOCKED_IN") for z in zones)
+        assert not any(z.max_state in ("FLUTTER", "LOCKED_IN") for z in zones)
     if name == "lock-in":
         assert result.lockins
 
@@ -255,7 +255,7 @@ def test_the_collected_findings_stay_bounded_on_a_long_bag():
     # every state change is an event, at its own time
     want = [(k / 10, s) for k, s in sorted(changes.items())]
     want = [w for i, w in enumerate(want) if i == 0 or w[1] != want[i - 1][1]]
-    assert [(e["t_s"], e["state"]) for e in result.events] == want
+    assert [(e.t_s, e.state) for e in result.events] == want
 
     sg = result.spectrogram
     assert 0 < len(sg.rows) <= SPECTROGRAM_MAX_ROWS
@@ -278,7 +278,7 @@ def test_the_collected_findings_stay_bounded_on_a_long_bag():
     assert max(tl.amplitude_m) == 3e-5  # the largest amplitude of a merged row
     rows = dict(zip(tl.t_s, tl.state, strict=True))
     for e in result.events:  # each state change is a row of its own
-        assert rows[e["t_s"]] == e["state"]
+        assert rows[e.t_s] == e.state
     for t, s, lv in zip(tl.t_s, tl.state, tl.level, strict=True):
         assert s == state_at(result.events, t) and lv == STATE_LEVEL[State(s)]
 
@@ -298,7 +298,7 @@ def _check_rows(t_s: list[float], speed_rpm: list[float], merged: list[int]) -> 
 def test_report_summary_first_advice_on_change_and_words_not_codes(bag_map, tmp_path):
     import re
 
-    from disk_flutter_ros.replay.report import summary_line, write_report
+    from disk_flutter_ros.plots.report import summary_line, write_report
 
     result = replay([BAGS / "runup-through-zone.mcap"], bag_map)
     line = summary_line(result)
@@ -324,5 +324,5 @@ def test_report_summary_first_advice_on_change_and_words_not_codes(bag_map, tmp_
     locked = replay([BAGS / "lock-in.mcap"], bag_map)
     assert locked.lockins
     zone = locked.lockins[0]["zone"]
-    assert any(z["zone"] == zone and z["max_state"] == "LOCKED_IN" for z in locked.zones_entered)
+    assert any(z.zone == zone and z.max_state == "LOCKED_IN" for z in locked.zones_entered)
     assert "1 lock-in" in summary_line(locked)

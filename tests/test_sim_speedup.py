@@ -28,7 +28,7 @@ from disk_flutter_ros.sim import (
     collect,
 )
 from disk_flutter_ros.sim.integrator import modal_basis, rim_matrix, shape_matrix, state_matrix
-from disk_flutter_ros.simbag import (
+from disk_flutter_ros.sim.to_bag import (
     PROBE_TYPE,
     SPEED_TYPE,
     probe_message,

@@ -86,16 +86,15 @@ def _is_loopback(host: str) -> bool:
 
 
 def load_map(args: argparse.Namespace) -> Any:
-    from ..mapcost import check_map_cost
-    from ..solver.analysis import compute_map
+    """The dashboard's map: --map (checked against --disk if both are given), else the map
+    of --disk or of the embedded default disk."""
     from ..solver.diskfile import load_disk
-    from ..solver.flutter_map import FlutterMap
+    from ..solver.resolve import DEFAULT_DISK_SOURCE, resolve_map
 
-    if getattr(args, "map", None):
-        return FlutterMap.load(args.map)
-    model = load_disk(getattr(args, "disk", None) or None)
-    check_map_cost(model)
-    return compute_map(model)
+    disk_file = getattr(args, "disk", None)
+    disk = load_disk(disk_file) if disk_file else None
+    source = f"disk file {disk_file}" if disk_file else DEFAULT_DISK_SOURCE
+    return resolve_map(getattr(args, "map", None), disk, model_source=source).flutter_map
 
 
 async def _serve(app: Any, host: str, port: int) -> None:
@@ -122,8 +121,8 @@ async def _serve(app: Any, host: str, port: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``disk-flutter dashboard`` (``args.ros_args``: rclpy arguments)."""
+    from ..ros.dashboard_bridge import RosBridge
     from ..vocabulary import map_id
-    from .bridge import RosBridge
     from .server import LOOPBACK_HOSTS, make_app, one_line_request_errors
     from .viewmodel import DashboardHub, campbell_view
 

@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import DiskFlutterError
+from ..vocabulary import NS_PER_S
 
-NS = 1_000_000_000
 #: The first shift starts at this time (UTC): 2026-12-16 06:00.
 FIRST_SHIFT_S = calendar.timegm((2026, 12, 16, 6, 0, 0, 0, 0, 0))
 SHIFT_HOURS = 8.0
@@ -46,7 +46,7 @@ def simulate_fleet(
     times ``(1 - drift_per_shift) ** (k - 1)``.
     """
     from ..sim import SimConfig, Simulator, build_scenario, default_probes, parse_profile
-    from ..simbag import run_metadata, write_sim_bag
+    from ..sim.to_bag import run_metadata, write_sim_bag
     from ..solver.analysis import compute_map
     from ..solver.diskfile import load_disk
 
@@ -70,7 +70,7 @@ def simulate_fleet(
             )
             start_s = FIRST_SHIFT_S + (k - 1) * SHIFT_HOURS * 3600 + 60 * i
             config = dataclasses.replace(
-                SimConfig(), start_ns=int(start_s * NS), sample_rate_hz=sample_rate_hz
+                SimConfig(), start_ns=int(start_s * NS_PER_S), sample_rate_hz=sample_rate_hz
             )
             run_seed = seed + 100 * i + k
             sim = Simulator(true, probes=probes, config=config, seed=run_seed)

@@ -11,9 +11,8 @@ from pathlib import Path
 
 from ..bag import PROJECT_METADATA, BagError, BagReader
 from ..errors import ConfigError
-from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC
+from ..vocabulary import NS_PER_S, PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC
 
-NS = 1_000_000_000
 #: Default shift length (h): three shifts a day, from midnight UTC.
 SHIFT_HOURS = 8.0
 
@@ -80,7 +79,7 @@ def shift_of(start_ns: int, shift_hours: float = SHIFT_HOURS) -> str:
     """``YYYY-MM-DD/k`` of a time (ns since the epoch, UTC)."""
     if start_ns < 0:
         return "unknown"
-    seconds = start_ns / NS
+    seconds = start_ns / NS_PER_S
     day = time.strftime("%Y-%m-%d", time.gmtime(seconds))
     k = int((seconds % 86400.0) // (shift_hours * 3600.0)) + 1
     return f"{day}/{k}"

@@ -116,6 +116,7 @@ def write_fleet_report(
     """Write ``index.html``, ``fleet.json``, ``fleet.csv`` (and ``trend.png`` with
     matplotlib) into ``out_dir``; returns the HTML path."""
     from ..plots import INSTALL_HINT, matplotlib_available
+    from ..plots.fleet import plot_trend
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -130,7 +131,7 @@ def write_fleet_report(
     e = html.escape
     drawn = matplotlib_available() and any(t["points"] for t in saws.values())
     if drawn:
-        _plot_trend(saws, out / "trend.png")
+        plot_trend(saws, out / "trend.png")
     figure = (
         '<figure><img src="trend.png" alt="Measured / predicted mode frequency per saw">'
         "<figcaption>Measured / predicted mode frequency at the reference speed, bag by bag"
@@ -196,25 +197,3 @@ img {{ max-width: 100%; }}
     path = out / "index.html"
     path.write_text(page)
     return path
-
-
-def _plot_trend(saws: dict[str, Any], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for saw, t in saws.items():
-        if not t["points"]:
-            continue
-        y = [p["frequency_ratio"] for p in t["points"]]
-        label = f"{saw} ({t['reference_rpm']:.0f} rpm)" + (" DRIFTING" if t["drifting"] else "")
-        ax.plot(range(1, len(y) + 1), y, marker="o", label=label)
-    ax.set_xlabel("bag of the saw, in time order")
-    ax.set_ylabel("measured / predicted frequency")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)

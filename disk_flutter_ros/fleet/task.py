@@ -185,16 +185,16 @@ def summarise(result: ReplayResult, fmap: FlutterMap) -> dict[str, Any]:
     end = result.duration_s
     time_in: dict[str, float] = {}
     for i, e in enumerate(events):
-        t1 = events[i + 1]["t_s"] if i + 1 < len(events) else end
-        time_in[e["state"]] = time_in.get(e["state"], 0.0) + max(t1 - e["t_s"], 0.0)
-    counted = events[1:] if len(events) > 1 and events[0]["state"] == State.STALE else events
-    worst = max((State(e["state"]) for e in counted), key=SEVERITY.__getitem__, default=None)
+        t1 = events[i + 1].t_s if i + 1 < len(events) else end
+        time_in[e.state.value] = time_in.get(e.state.value, 0.0) + max(t1 - e.t_s, 0.0)
+    counted = events[1:] if len(events) > 1 and events[0].state == State.STALE else events
+    worst = max((e.state for e in counted), key=SEVERITY.__getitem__, default=None)
     zones = [
         {
-            "zone": z["zone"],
-            "t_enter_s": z["t_enter_s"],
-            "time_s": (z["t_leave_s"] if z["t_leave_s"] is not None else end) - z["t_enter_s"],
-            "max_state": z["max_state"],
+            "zone": z.zone,
+            "t_enter_s": z.t_enter_s,
+            "time_s": (z.t_leave_s if z.t_leave_s is not None else end) - z.t_enter_s,
+            "max_state": z.max_state.value,
         }
         for z in result.zones_entered
     ]
@@ -207,9 +207,9 @@ def summarise(result: ReplayResult, fmap: FlutterMap) -> dict[str, Any]:
         "zones_entered": zones,
         "lockins": result.lockins,
         "alarms": [
-            {"t_s": e["t_s"], "state": e["state"], "message": e["message"]}
+            {"t_s": e.t_s, "state": e.state.value, "message": e.message}
             for e in events
-            if 1 <= STATE_LEVEL[State(e["state"])] <= 2
+            if 1 <= STATE_LEVEL[e.state] <= 2
         ],
         "worst_amplitude_m": max(amps) if amps else None,
         "errors": list(result.errors),

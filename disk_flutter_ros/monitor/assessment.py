@@ -10,13 +10,8 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from ..vocabulary import Level, State
+from ..vocabulary import Level, PeakKind, State
 from .spectrum import Spectrum
-
-#: Peak kinds.
-LINE = "line"
-RUNOUT = "runout"
-UNEXPLAINED = "unexplained"
 
 
 def _json_value(v: Any) -> Any:
@@ -47,8 +42,8 @@ class Peak:
         Amplitude (m).
     label : str
         Matched line label (e.g. ``"BW(2,0)"``), ``"runout"``, or ``""`` if unexplained.
-    kind : str
-        ``"line"``, ``"runout"`` or ``"unexplained"``.
+    kind : PeakKind
+        LINE, RUNOUT or UNEXPLAINED.
     line_freq_hz : float
         Predicted frequency (Hz) of the matched line or runout order (NaN if unexplained).
     growth_rate_1_s : float
@@ -60,7 +55,7 @@ class Peak:
     freq_hz: float
     amplitude_m: float
     label: str
-    kind: str
+    kind: PeakKind
     line_freq_hz: float = math.nan
     growth_rate_1_s: float = math.nan
     probe_id: str = ""

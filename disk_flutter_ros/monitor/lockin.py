@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..solver.zones import Zone
+from ..vocabulary import ZoneKind
 from .buffers import TimeSeries
 from .config import MonitorConfig
 
@@ -81,7 +82,7 @@ class LockInDetector:
 
     def __init__(self, config: MonitorConfig, zones: Sequence[Zone]) -> None:
         self._cfg = config
-        self._zones = tuple(z for z in zones if z.kind == "flutter")
+        self._zones = tuple(z for z in zones if z.kind == ZoneKind.FLUTTER)
         # Each zone with the band of frequencies its eigenvalue takes across it (Hz) and
         # the matching tolerance at its frequency (Hz): fixed, so found once.
         self._bands: list[tuple[Zone, float, float, float]] = []

@@ -18,7 +18,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ..solver.flutter_map import PredictedLine
-from .assessment import LINE, RUNOUT, UNEXPLAINED, Peak
+from ..vocabulary import PeakKind
+from .assessment import Peak
 from .config import MonitorConfig
 
 FloatArray = npt.NDArray[np.float64]
@@ -106,7 +107,13 @@ def match_peaks(
             rest.append(i)
         else:
             out[i] = Peak(
-                f, amplitudes_m[i], RUNOUT, RUNOUT, best[1], growth_rates_1_s[i], probe_ids[i]
+                f,
+                amplitudes_m[i],
+                PeakKind.RUNOUT.value,
+                PeakKind.RUNOUT,
+                best[1],
+                growth_rates_1_s[i],
+                probe_ids[i],
             )
     nearest: list[int] = [-1] * len(rest)
     if rest and table.lines:
@@ -120,9 +127,9 @@ def match_peaks(
         f, a, g, pid = freqs_hz[i], amplitudes_m[i], growth_rates_1_s[i], probe_ids[i]
         if j >= 0:
             line = table.lines[j]
-            out[i] = Peak(f, a, line.label, LINE, line.freq_hz, g, pid)
+            out[i] = Peak(f, a, line.label, PeakKind.LINE, line.freq_hz, g, pid)
         else:
-            out[i] = Peak(f, a, "", UNEXPLAINED, math.nan, g, pid)
+            out[i] = Peak(f, a, "", PeakKind.UNEXPLAINED, math.nan, g, pid)
     return tuple(p for p in out if p is not None)
 
 

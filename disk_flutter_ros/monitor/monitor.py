@@ -26,9 +26,9 @@ from ..solver.critical import CriticalSpeed
 from ..solver.flutter_map import FlutterMap, PredictedLine
 from ..solver.zones import Zone
 from ..threads import blas_limited
-from ..vocabulary import STATE_LEVEL, State
+from ..vocabulary import STATE_LEVEL, PeakKind, State
 from .alarm import AlarmStateMachine
-from .assessment import RUNOUT, Assessment, Peak, Recommendation
+from .assessment import Assessment, Peak, Recommendation
 from .buffers import NS_PER_S, ProbeStream, TimeSeries
 from .conditions import Observed, alarm_conditions, heading_into
 from .config import MonitorConfig
@@ -613,7 +613,7 @@ class Monitor:
             speed,
             cfg,
         )
-        vibration = next((p for p in peaks if p.kind != RUNOUT), None)
+        vibration = next((p for p in peaks if p.kind != PeakKind.RUNOUT), None)
         dominant = vibration if vibration is not None else (peaks[0] if peaks else None)
         # The component of the zone the speed is in (or next to): on an unstable line or
         # at the zone's frequency.
@@ -623,7 +623,7 @@ class Monitor:
             targets = [zone.frequency_at(speed)]
             targets += [ln.freq_hz for ln in lines if ln.growth_rate_1_s > 0]
             for p in peaks:
-                if p.kind != RUNOUT and any(
+                if p.kind != PeakKind.RUNOUT and any(
                     abs(p.freq_hz - f) <= cfg.match_tolerance(f) for f in targets
                 ):
                     component = p

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 from ..solver.flutter_map import FlutterMap, SpeedWindow
 from ..solver.zones import Zone
+from ..vocabulary import ZoneKind
 from .assessment import Recommendation
 from .config import MonitorConfig
 
@@ -24,7 +25,7 @@ from .config import MonitorConfig
 def zone_label(zone: Zone) -> str:
     """Plain label of a zone, e.g. ``"BW(6,0)+RW(4,0) 2417-2474 rpm"``."""
     modes = "+".join(zone.modes) if zone.modes else "unlabelled"
-    prefix = "" if zone.kind == "flutter" else f"{zone.kind} "
+    prefix = "" if zone.kind == ZoneKind.FLUTTER else f"{zone.kind} "
     return f"{prefix}{modes} {zone.start_rpm:.0f}-{zone.end_rpm:.0f} rpm"
 
 

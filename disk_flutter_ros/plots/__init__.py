@@ -1,4 +1,9 @@
-"""Figures of results (the Campbell diagram, a replay's figures); they draw, never compute.
+"""Figures of results and the report pages that show them; they draw, never compute.
+
+  campbell.py  the Campbell diagram of a FlutterMap
+  replay.py    a replay's figures (timeline, envelope, Campbell overlay)
+  report.py    the replay report folder (HTML + figures; without matplotlib, HTML only)
+  fleet.py     the fleet report's trend figure
 
 matplotlib is the ``[plots]`` extra: :func:`require_matplotlib` says so in one line when it
 is missing, and :func:`matplotlib_available` lets a report leave its figures out.

@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 from ..solver.flutter_map import FlutterMap
+from ..vocabulary import ZoneKind
 
 _STYLE = {"FW": "-", "BW": "--", "RW": ":", "ST": "-."}
 
@@ -43,7 +44,7 @@ def plot_campbell(fmap: FlutterMap, path: str | Path, max_freq_hz: float | None 
     last_x, level = -math.inf, 0
     span = fmap.max_rpm
     for z in sorted(fmap.zones, key=lambda z: z.start_rpm):
-        colour = "red" if z.kind == "flutter" else "grey"
+        colour = "red" if z.kind == ZoneKind.FLUTTER else "grey"
         x = min(max(0.5 * (z.start_rpm + z.end_rpm), 0.06 * span), 0.94 * span)
         level = level + 1 if x - last_x < 0.12 * span else 0
         last_x = x
@@ -58,7 +59,7 @@ def plot_campbell(fmap: FlutterMap, path: str | Path, max_freq_hz: float | None 
             ha="center",
             va="top",
             fontsize=6.5,
-            color="darkred" if z.kind == "flutter" else "dimgrey",
+            color="darkred" if z.kind == ZoneKind.FLUTTER else "dimgrey",
             bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none", "pad": 1},
         )
     seen = set()

@@ -11,19 +11,18 @@ import numpy as np
 from ..monitor import MonitorConfig
 from ..replay.run import ReplayResult
 from ..solver.flutter_map import FlutterMap
+from ..vocabulary import State, ZoneKind
 
 #: One colour per state; sensor faults (the data) differ from flutter (the saw).
-STATE_COLOURS = {
-    "OK": "#2e9d4a",
-    "APPROACHING": "#f0a020",
-    "RESONANCE": "#e07000",
-    "FLUTTER": "#d62828",
-    "LOCKED_IN": "#7a0010",
-    "SENSOR_FAULT": "#6a3fb5",
-    "STALE": "#8a8a8a",
+STATE_COLOURS: dict[str, str] = {
+    State.OK: "#2e9d4a",
+    State.APPROACHING: "#f0a020",
+    State.RESONANCE: "#e07000",
+    State.FLUTTER: "#d62828",
+    State.LOCKED_IN: "#7a0010",
+    State.SENSOR_FAULT: "#6a3fb5",
+    State.STALE: "#8a8a8a",
 }
-#: Kept for callers of the level colours (0 OK .. 3 STALE).
-LEVEL_COLOURS = {0: "#2e9d4a", 1: "#f0a020", 2: "#d62828", 3: "#8a8a8a"}
 
 
 def _plt() -> Any:
@@ -137,7 +136,7 @@ def plot_campbell_overlay(result: ReplayResult, fmap: FlutterMap, path: str | Pa
     for z in fmap.zones:
         if z.end_rpm < lo or z.start_rpm > hi:
             continue
-        colour = "#ff5050" if z.kind == "flutter" else "#d0d0d0"
+        colour = "#ff5050" if z.kind == ZoneKind.FLUTTER else "#d0d0d0"
         ax.axvspan(z.start_rpm, z.end_rpm, color=colour, alpha=0.22, lw=0)
         for edge in (z.start_rpm, z.end_rpm):
             ax.axvline(edge, color=colour, lw=1.4, ls="--")

@@ -52,7 +52,7 @@ def bag_row(bag: str | Path, maps: dict[str, Any] | None = None) -> dict[str, An
         "duration_s": result.duration_s,
         "size_mb": p.stat().st_size / 1e6,
         "truth": [(float(e["t_s"]), str(e["expected_state"])) for e in truth["events"]],
-        "replay": [(float(e["t_s"]), str(e["state"])) for e in result.events],
+        "replay": [(e.t_s, e.state.value) for e in result.events],
     }
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 from ..monitor import Assessment, MonitorConfig
 from ..solver.calibration import Observation
 from ..solver.flutter_map import FlutterMap
-from ..vocabulary import State
+from ..vocabulary import PeakKind, State
 from .run import ReplayResult, replay
 
 #: Peaks are taken only while the speed stayed within this band (rpm) over the spectrum's
@@ -41,7 +41,7 @@ def bag_peaks(
         if not all(math.isfinite(s) for s in speeds) or max(speeds) - min(speeds) > STEADY_RPM:
             return  # the spectrum's window spans a speed change: its lines are smeared
         for p in a.peaks:
-            if p.kind == "runout" or not math.isfinite(p.freq_hz):
+            if p.kind == PeakKind.RUNOUT or not math.isfinite(p.freq_hz):
                 continue
             key = (round(a.speed_rpm, 1), round(p.freq_hz, 3))
             if key not in seen:

@@ -37,12 +37,20 @@ import numpy as np
 
 from ..bag import PROJECT_METADATA, BagError, BagReader
 from ..monitor import Assessment, Monitor, MonitorConfig
+from ..monitor.feed import MonitorFeed
 from ..solver.flutter_map import FlutterMap
 from ..threads import blas_limited
-from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, State
+from ..vocabulary import (
+    DEFAULT_NAMESPACE,
+    NS_PER_S,
+    PROBE_TOPIC,
+    SPEED_RPM_TOPIC,
+    SPEED_TOPIC,
+    PeakKind,
+    State,
+)
 from .decimate import FIRST, MAX, MEAN, Decimator
 
-NS = 1_000_000_000
 #: Spectrogram rows keep the band up to this frequency (Hz).
 SPECTROGRAM_MAX_HZ = 250.0
 #: Most spectrogram rows kept (then neighbours are merged): 2000 rows of the band.
@@ -84,14 +92,58 @@ class Spectrogram:
     merged: list[int] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class StateChange:
+    """The monitor's state changed: at ``t_s`` (s of bag time from the first message), to
+    ``state`` at ``level``, at ``speed_rpm`` (None: unknown), saying ``message``."""
+
+    t_s: float
+    state: State
+    level: int
+    speed_rpm: float | None
+    message: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "t_s": self.t_s,
+            "state": self.state.value,
+            "level": self.level,
+            "speed_rpm": self.speed_rpm,
+            "message": self.message,
+        }
+
+
+@dataclass(frozen=True)
+class ZoneVisit:
+    """A predicted zone the saw ran in: its label and edges (rpm), when it was entered and
+    left (s of bag time; left None: still inside at the end), the worst state in it."""
+
+    zone: str
+    start_rpm: float | None
+    end_rpm: float | None
+    t_enter_s: float
+    t_leave_s: float | None
+    max_state: State
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "zone": self.zone,
+            "start_rpm": self.start_rpm,
+            "end_rpm": self.end_rpm,
+            "t_enter_s": self.t_enter_s,
+            "t_leave_s": self.t_leave_s,
+            "max_state": self.max_state.value,
+        }
+
+
 @dataclass
 class ReplayResult:
     """What a replay found (plain data; ``to_dict`` for JSON)."""
 
     bags: list[str]
     map_source: str
-    events: list[dict[str, Any]] = field(default_factory=list)
-    zones_entered: list[dict[str, Any]] = field(default_factory=list)
+    events: list[StateChange] = field(default_factory=list)
+    zones_entered: list[ZoneVisit] = field(default_factory=list)
     lockins: list[dict[str, Any]] = field(default_factory=list)
     recommendations: list[dict[str, Any]] = field(default_factory=list)
     frequencies: list[dict[str, Any]] = field(default_factory=list)
@@ -107,15 +159,15 @@ class ReplayResult:
     peak_amplitude_m: float = math.nan
 
     def state_sequence(self) -> list[str]:
-        return [e["state"] for e in self.events]
+        return [e.state.value for e in self.events]
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "bags": self.bags,
             "map_source": self.map_source,
             "duration_s": self.duration_s,
-            "events": self.events,
-            "zones_entered": self.zones_entered,
+            "events": [e.to_dict() for e in self.events],
+            "zones_entered": [z.to_dict() for z in self.zones_entered],
             "lockins": self.lockins,
             "recommendations": self.recommendations,
             "frequencies": self.frequencies,
@@ -152,6 +204,8 @@ class _Collector:
         self.r, self.t0, self.fmap = result, t0_ns, fmap
         self.last_state: str | None = None
         self.last_rec: tuple[float | str | None, ...] | None = None
+        #: The zones entered so far, as mutable records (ZoneVisit once the replay ends).
+        self.visits: list[dict[str, Any]] = []
         self.zone_open: dict[str, Any] | None = None
         self.locked = False
         self.last_spectrum_end: int | None = None
@@ -163,7 +217,7 @@ class _Collector:
         self._band: tuple[np.ndarray, slice | np.ndarray, int] | None = None
 
     def t(self, ns: int) -> float:
-        return (ns - self.t0) / NS
+        return (ns - self.t0) / NS_PER_S
 
     def add(self, a: Assessment) -> None:
         r, t = self.r, self.t(a.stamp_ns)
@@ -182,15 +236,7 @@ class _Collector:
             pin=changed,
         )
         if changed:
-            r.events.append(
-                {
-                    "t_s": t,
-                    "state": a.state.value,
-                    "level": int(a.level),
-                    "speed_rpm": _num(a.speed_rpm),
-                    "message": a.message,
-                }
-            )
+            r.events.append(StateChange(t, a.state, int(a.level), _num(a.speed_rpm), a.message))
             self.last_state = a.state.value
         rec = a.recommendation
         # A change of advice, not of the speed it follows: "stay" in a window is one
@@ -233,7 +279,7 @@ class _Collector:
         if a.locked_in:
             # The zone summary agrees with the lock-in list: the zone the lock-in is on
             # (the nearest zone, left or not) had LOCKED_IN as its worst state.
-            for z in reversed(r.zones_entered):
+            for z in reversed(self.visits):
                 if z["zone"] == a.zone_label:
                     z["max_state"] = State.LOCKED_IN.value
                     break
@@ -253,7 +299,7 @@ class _Collector:
                 "t_leave_s": None,
                 "max_state": a.state.value,
             }
-            self.r.zones_entered.append(self.zone_open)
+            self.visits.append(self.zone_open)
         elif not inside and self.zone_open is not None:
             self.zone_open["t_leave_s"] = t
             self.zone_open = None
@@ -269,7 +315,7 @@ class _Collector:
             return
         self.last_spectrum_end = s.end_stamp_ns
         for p in a.peaks:
-            if p.kind == "line" and math.isfinite(p.line_freq_hz):
+            if p.kind == PeakKind.LINE and math.isfinite(p.line_freq_hz):
                 err = p.freq_hz - p.line_freq_hz
                 acc = self.freq_stats.setdefault(p.label, [0.0, 0.0, 0.0])
                 acc[0] += 1.0
@@ -305,6 +351,9 @@ class _Collector:
     def finish(self, t_end_ns: int) -> None:
         if self.zone_open is not None:
             self.zone_open["t_leave_s"] = self.t(t_end_ns)
+        self.r.zones_entered = [
+            ZoneVisit(**{**v, "max_state": State(v["max_state"])}) for v in self.visits
+        ]
         for label, (n, total, squares) in sorted(self.freq_stats.items()):
             self.r.frequencies.append(
                 {
@@ -330,11 +379,6 @@ def _spectrogram_decimator(sg: Spectrogram) -> Decimator:
     pooling = {"t_s": MEAN, "speed_rpm": MEAN, "rows": MAX}
     columns = {k: getattr(sg, k) for k in pooling}
     return Decimator(columns, pooling, sg.merged, SPECTROGRAM_MAX_ROWS)
-
-
-def _stamp(msg: Any) -> int:
-    st = msg.header.stamp
-    return int(st.sec) * NS + int(st.nanosec)
 
 
 #: Fewest seconds of bag time the updates go on across a gap in the log times.
@@ -400,9 +444,10 @@ def replay(
     """Replay ``bags`` (in order) through a Monitor on ``fmap``; ``observer`` (if given)
     sees every Assessment as it is made (e.g. the calibration's peak collector)."""
     monitor = Monitor(fmap, config)
+    feed = MonitorFeed(monitor)
     result = ReplayResult(bags=[str(b) for b in bags], map_source=map_source)
-    period = round(update_period_s * NS)
-    horizon = round(gap_horizon_s(monitor.config) * NS)
+    period = round(update_period_s * NS_PER_S)
+    horizon = round(gap_horizon_s(monitor.config) * NS_PER_S)
     collector: _Collector | None = None
     next_update: int | None = None
     t_last = None
@@ -419,7 +464,7 @@ def replay(
         shapes: dict[tuple[str, type], str | None] = {}
         refused: dict[str, int] = {}
         refusal: dict[str, str] = {}
-        on_frame, on_speed, update = monitor.on_probe_frame, monitor.on_speed, monitor.update
+        update = monitor.update
         try:
             for topic, type_name, log_ns, msg in reader.messages():
                 if next_update is None:
@@ -435,7 +480,7 @@ def replay(
                             result.gaps.append(
                                 {
                                     "t_s": collector.t(t_last),
-                                    "duration_s": (log_ns - t_last) / NS,
+                                    "duration_s": (log_ns - t_last) / NS_PER_S,
                                 }
                             )
                             next_update += skip * period
@@ -463,19 +508,11 @@ def replay(
                     refused[topic] = refused.get(topic, 0) + 1
                     continue
                 if name == PROBE_TOPIC:
-                    # The samples as decoded (float32): the monitor reads them as they are.
-                    on_frame(
-                        msg.probe_id,
-                        _stamp(msg),
-                        float(msg.sample_rate_hz),
-                        msg.samples_m,
-                        float(msg.radius_m),
-                        float(msg.angle_rad),
-                    )
+                    feed.probe(msg)
                 elif name == SPEED_TOPIC:
-                    on_speed(_stamp(msg), float(msg.speed_rpm))
-                else:
-                    on_speed(log_ns, float(msg.data))
+                    feed.speed(msg)
+                else:  # a bare rpm value: stamped with its log time
+                    feed.speed_value(msg.data, log_ns)
         except BagError as exc:  # raise-mode errors still end the analysis of this file cleanly
             result.errors.append(str(exc))
         result.errors += [str(d) for d in reader.damages]
@@ -512,7 +549,7 @@ def replay(
         collector.finish(t_last)
         # the span of the log times (a bag written backwards has no negative duration)
         if t_min is not None and t_max is not None:
-            result.duration_s = (t_max - t_min) / NS
+            result.duration_s = (t_max - t_min) / NS_PER_S
     return result
 
 
@@ -528,7 +565,7 @@ def _missing_inputs(path: str | Path, counts: dict[str, int]) -> list[str]:
             for t in counts
             if t.rsplit("/", 1)[-1] in (SPEED_TOPIC, SPEED_RPM_TOPIC, PROBE_TOPIC)
         ),
-        "/saw1",
+        DEFAULT_NAMESPACE,
     )
     out = []
     if SPEED_TOPIC not in names and SPEED_RPM_TOPIC not in names:

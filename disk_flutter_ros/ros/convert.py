@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -11,27 +10,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from disk_flutter_msgs.msg import FlutterStatus, ProbeFrame, SafeSpeed, Spectrum, SpindleSpeed
 
 from ..monitor import Assessment
-
-NS = 1_000_000_000
-
-
-def stamp_ns(t: Any) -> int:
-    """builtin_interfaces/Time -> ns."""
-    return int(t.sec) * NS + int(t.nanosec)
+from ..vocabulary import stamp_fields
 
 
 def to_time(ns: int) -> Time:
     ns = max(int(ns), 0)
-    return Time(sec=ns // NS, nanosec=ns % NS)
-
-
-def probe_samples(msg: ProbeFrame) -> np.ndarray:
-    """The samples of a ProbeFrame as a float64 array (m), without a Python loop."""
-    data = msg.samples_m
-    try:
-        return np.frombuffer(memoryview(data), dtype=np.float32).astype(np.float64)
-    except (TypeError, ValueError):
-        return np.asarray(data, dtype=np.float64)
+    return Time(**stamp_fields(ns))
 
 
 def _finite(x: float) -> float:

@@ -24,6 +24,7 @@ from disk_flutter_msgs.msg import FlutterStatus, SafeSpeed
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from ..vocabulary import DEFAULT_NAMESPACE, SAFE_SPEED_TOPIC, STATUS_TOPIC
 from . import qos
 
 DIRECTION = {-1: "below", 0: "stay", 1: "above"}
@@ -84,9 +85,8 @@ def _raise_interrupt(signum: int, frame: object) -> None:
 
 def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.stdout) -> int:
     """Run the demo; returns the exit code (130 when interrupted)."""
-    from ..cli import _summary
+    from ..plots.report import write_report
     from ..replay import replay
-    from ..replay.report import write_report
     from ..solver.analysis import compute_map
     from ..solver.diskfile import load_disk
 
@@ -96,7 +96,7 @@ def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.s
     model = load_disk(disk)
     t_map = time.perf_counter()
     fmap = compute_map(model)
-    _summary(fmap, out, time.perf_counter() - t_map)
+    out.write(fmap.summary(time.perf_counter() - t_map))
     map_file = out_dir / "map.json"
     fmap.save(map_file)
     bag = out_dir / "run.mcap"
@@ -134,8 +134,9 @@ def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.s
     def on_safe(m: SafeSpeed) -> None:
         latest["safe"] = m
 
-    node.create_subscription(FlutterStatus, "/saw1/flutter_status", on_status, qos.LATCHED)
-    node.create_subscription(SafeSpeed, "/saw1/safe_speed", on_safe, qos.LATCHED)
+    ns = DEFAULT_NAMESPACE
+    node.create_subscription(FlutterStatus, f"{ns}/{STATUS_TOPIC}", on_status, qos.LATCHED)
+    node.create_subscription(SafeSpeed, f"{ns}/{SAFE_SPEED_TOPIC}", on_safe, qos.LATCHED)
 
     def spin_for(seconds: float, until: Any = None) -> None:
         end = time.monotonic() + seconds
@@ -156,7 +157,7 @@ def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.s
             f"separate processes (ROS_DOMAIN_ID={domain}, loopback only)\n"
         )
         children.start("monitor", "monitor", "--ros-args", "-p", f"map_file:={map_file}")
-        children.start("recorder", "record", "--out", str(bag), "--namespace", "/saw1")
+        children.start("recorder", "record", "--out", str(bag), "--namespace", DEFAULT_NAMESPACE)
         spin_for(60.0, until=lambda: latest["status"] is not None)
         if latest["status"] is None:
             raise RuntimeError(f"the monitor node did not come up; see {logs / 'monitor.log'}")
@@ -183,8 +184,8 @@ def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.s
         result = replay([bag], fmap, map_source=f"map file {map_file}")
         page = write_report(result, fmap, out_dir / "report")
         for e in result.events:
-            rpm = "" if e["speed_rpm"] is None else f"{e['speed_rpm']:7.1f} rpm"
-            out.write(f"  {e['t_s']:7.2f} s {rpm:>12s}  {e['state']}\n")
+            rpm = "" if e.speed_rpm is None else f"{e.speed_rpm:7.1f} rpm"
+            out.write(f"  {e.t_s:7.2f} s {rpm:>12s}  {e.state.value}\n")
         counts = ", ".join(
             f"{t}: {c['analysed']}/{c['present']}" for t, c in sorted(result.message_counts.items())
         )

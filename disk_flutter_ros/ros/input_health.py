@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-NS_PER_S = 1_000_000_000
+from ..vocabulary import NS_PER_S
 
 #: Per-probe stamp bookkeeping kept for at most this many probe ids (bounded memory).
 MAX_TRACKED_PROBES = 64

@@ -41,11 +41,13 @@ from std_msgs.msg import Float64
 
 from ..errors import ConfigError, DiskFlutterError
 from ..monitor import Assessment, Monitor
+from ..monitor.feed import MonitorFeed
 from ..solver.flutter_map import FlutterMap
 from ..vocabulary import (
     DEFAULT_NAMESPACE,
     DIAGNOSTICS_TOPIC,
     NODE_NAME,
+    NS_PER_S,
     PROBE_TOPIC,
     SAFE_SPEED_TOPIC,
     SPECTRUM_TOPIC,
@@ -56,32 +58,24 @@ from ..vocabulary import (
     map_id,
 )
 from . import convert, params, qos
-from .input_health import NS_PER_S, InputHealth
+from .input_health import InputHealth
 
 
 def load_flutter_map(cfg: params.NodeConfig, log: Any = None) -> FlutterMap:
     """The map the node runs on: the map file (checked against disk_file if both are
     given), else the map of disk_file (or of the embedded default disk) computed now."""
-    from ..solver.analysis import compute_map
     from ..solver.diskfile import load_disk
+    from ..solver.resolve import DEFAULT_DISK_SOURCE, resolve_map
 
-    if cfg.map_file:
-        fmap = FlutterMap.load(cfg.map_file)
-        if cfg.disk_file:
-            disk = load_disk(cfg.disk_file)
-            if disk != fmap.model:
-                raise DiskFlutterError(
-                    f"map_file {cfg.map_file} was made for another disk than disk_file "
-                    f"{cfg.disk_file} ({fmap.model.name!r} vs {disk.name!r}): refusing to run"
-                )
-        return fmap
-    from ..mapcost import check_map_cost
-
-    model = load_disk(cfg.disk_file or None)
-    check_map_cost(model)  # a disk_file asking for hours of map is refused, not computed
-    if log is not None:
-        log.info(f"computing the flutter map of {model.name!r} (no map_file given)")
-    return compute_map(model)
+    disk = load_disk(cfg.disk_file) if cfg.disk_file else None
+    return resolve_map(
+        cfg.map_file or None,
+        disk,
+        model_source=f"disk_file {cfg.disk_file}" if cfg.disk_file else DEFAULT_DISK_SOURCE,
+        flag="map_file",
+        hint="refusing to run",
+        announce=None if log is None else log.info,
+    ).flutter_map
 
 
 #: Fewest seconds between two early updates (a zone entered or left between timer ticks).
@@ -109,6 +103,7 @@ class MonitorNode(Node):
         monitor_cfg = params.monitor_config(params.monitor_values(self))
         self.fmap = fmap if fmap is not None else load_flutter_map(self.cfg, self.get_logger())
         self.monitor = Monitor(self.fmap, monitor_cfg)
+        self.feed = MonitorFeed(self.monitor)
         self.map_id = map_id(self.fmap.model_sha256)
         self._last_state: str | None = None
         self._in_zone = False
@@ -205,13 +200,14 @@ class MonitorNode(Node):
 
     # -- inputs -------------------------------------------------------------------------
     def _on_speed(self, msg: SpindleSpeed, _info: Any = None) -> None:
-        self._speed(convert.stamp_ns(msg.header.stamp), float(msg.speed_rpm))
+        self._speed(self.feed.speed(msg)[1])
 
     def _on_speed_f64(self, msg: Float64, _info: Any = None) -> None:
-        self._speed(self.get_clock().now().nanoseconds, float(msg.data))
+        rpm = float(msg.data)
+        self.feed.speed_value(rpm, self.get_clock().now().nanoseconds)
+        self._speed(rpm)
 
-    def _speed(self, stamp: int, rpm: float) -> None:
-        self.monitor.on_speed(stamp, rpm)
+    def _speed(self, rpm: float) -> None:
         # Entering or leaving a zone is assessed at once, not at the next timer tick; at
         # most once per EARLY_UPDATE_MIN_S and never within half an update period of the
         # last publication (a speed dithering at a zone edge at 1 kHz published about 440
@@ -229,12 +225,7 @@ class MonitorNode(Node):
                 self.timer.reset()  # the next regular update one period after this one
 
     def _on_probe(self, msg: ProbeFrame, info: Any = None) -> None:
-        stamp = convert.stamp_ns(msg.header.stamp)
-        fs = float(msg.sample_rate_hz)
-        samples = convert.probe_samples(msg)
-        self.monitor.on_probe_frame(
-            msg.probe_id, stamp, fs, samples, float(msg.radius_m), float(msg.angle_rad)
-        )
+        stamp, fs, samples = self.feed.probe(msg)
         duration = round(samples.size * NS_PER_S / fs) if 0 < fs < float("inf") else None
         received = info.get("received_timestamp") if isinstance(info, dict) else None
         queued = time.time_ns() - received if isinstance(received, int) and received > 0 else None
@@ -345,6 +336,7 @@ class MonitorNode(Node):
                 successful=False, reason=f"rejected: {type(exc).__name__}: {exc}"
             )
         self.monitor = monitor
+        self.feed = MonitorFeed(monitor)
         return SetParametersResult(successful=True, reason="")
 
 

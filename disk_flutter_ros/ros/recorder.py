@@ -50,6 +50,7 @@ from ..vocabulary import (
     CLOCK_TOPIC,
     DEFAULT_NAMESPACE,
     DIAGNOSTICS_TOPIC,
+    NS_PER_S,
     PROBE_TOPIC,
     SAFE_SPEED_TOPIC,
     SPECTRUM_TOPIC,
@@ -81,7 +82,6 @@ RECORDED_TOPICS: tuple[tuple[str, str, QoSProfile], ...] = tuple(
 )
 
 _STAMP = struct.Struct("<iI")
-_NS = 1_000_000_000
 
 
 def stamp_offset(type_name: str) -> bool:
@@ -104,7 +104,7 @@ def qos_dict(p: QoSProfile) -> dict[str, Any]:
 
     def dur(d: Any) -> dict[str, int]:
         ns = int(d.nanoseconds)
-        return {"sec": ns // _NS, "nsec": ns % _NS}
+        return {"sec": ns // NS_PER_S, "nsec": ns % NS_PER_S}
 
     return {
         "history": p.history.short_key,
@@ -218,8 +218,8 @@ class Recorder(Node):
             pub = now
             if has_stamp and len(data) >= 12:
                 sec, nsec = _STAMP.unpack_from(data, 4)
-                if sec >= 0 and nsec < _NS:
-                    pub = sec * _NS + nsec
+                if sec >= 0 and nsec < NS_PER_S:
+                    pub = sec * NS_PER_S + nsec
             if now <= 0:
                 # the clock has not started (sim time before the first /clock)
                 if pub <= 0:

@@ -52,6 +52,7 @@ from ..solver.eigen import rad_s_from_rpm
 from ..solver.model import DiskModel
 from ..solver.system import DiskSystem, assemble
 from ..threads import blas_limited
+from ..vocabulary import State
 from .config import SimConfig
 from .drive import Drive
 from .events import ProbeFrameData, SimEvent, SpeedSample
@@ -590,7 +591,7 @@ class Simulator:
         self, change: str, t_s: float, speed_rpm: float, amplitude_m: float, unstable: bool
     ) -> dict[str, Any]:
         engaged = change == "engaged"
-        state = "LOCKED_IN" if engaged else ("FLUTTER" if unstable else "OK")
+        state = State.LOCKED_IN if engaged else (State.FLUTTER if unstable else State.OK)
         note = (
             f"lock-in engaged: flutter rim amplitude {amplitude_m:.3g} m above "
             f"{self.config.lock_in_amplitude_m:g} m; the drive cannot raise the speed"
@@ -600,7 +601,7 @@ class Simulator:
         )
         return {
             "t_s": t_s,
-            "expected_state": state,
+            "expected_state": state.value,
             "speed_rpm": speed_rpm,
             "note": note,
         }

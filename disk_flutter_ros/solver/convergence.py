@@ -23,11 +23,12 @@ from typing import Any
 
 import numpy as np
 
+from ..vocabulary import ZoneKind
 from .critical import CriticalSpeed, critical_speeds
 from .eigen import eigenvalues, rad_s_from_rpm, zero_mode_tolerance
 from .model import Discretisation, DiskModel
 from .system import DiskSystem, assemble
-from .zones import DIVERGENCE, Zone
+from .zones import Zone
 
 #: Extra nodal diameters / circles of the richer basis.
 CONVERGENCE_EXTRA_DIAMETERS = 2
@@ -117,7 +118,7 @@ def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> float:
     lam = eigenvalues(system, rad_s_from_rpm(rpm))
     tol0 = zero_mode_tolerance(system)
     lam = lam[(lam.imag >= -tol0) & (np.abs(lam) > tol0)]
-    if zone.kind == DIVERGENCE:
+    if zone.kind == ZoneKind.DIVERGENCE:
         sel = np.abs(lam.imag) <= tol0
     else:
         win = max(WINDOW_HZ, WINDOW_FRACTION * abs(f_hz))

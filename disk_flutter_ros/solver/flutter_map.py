@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import MapError
+from ..vocabulary import ZoneKind
 from .convergence import Convergence
 from .critical import CriticalSpeed, InterlacingCheck
 from .model import DiskModel
@@ -48,8 +49,6 @@ def _check_zones(zones: tuple[Zone, ...], max_rpm: float, source: str) -> None:
     for i, z in enumerate(zones):
         where = f"{source}: zone {i} ({z.kind} {z.start_rpm!r}-{z.end_rpm!r} rpm)"
         values = (z.start_rpm, z.end_rpm, z.frequency_hz, z.max_growth_rate_1_s, z.peak_rpm)
-        if z.kind not in ("flutter", "divergence"):
-            raise MapError(f"{where}: kind must be 'flutter' or 'divergence'")
         if not all(math.isfinite(v) for v in values):
             raise MapError(f"{where}: its edges, frequency and growth rate must be finite")
         if not 0.0 <= z.start_rpm < z.end_rpm <= max_rpm * (1 + 1e-9):
@@ -109,11 +108,11 @@ class FlutterMap:
     # -- queries ------------------------------------------------------------------------
     @property
     def flutter_zones(self) -> tuple[Zone, ...]:
-        return tuple(z for z in self.zones if z.kind == "flutter")
+        return tuple(z for z in self.zones if z.kind == ZoneKind.FLUTTER)
 
     @property
     def divergence_zones(self) -> tuple[Zone, ...]:
-        return tuple(z for z in self.zones if z.kind == "divergence")
+        return tuple(z for z in self.zones if z.kind == ZoneKind.DIVERGENCE)
 
     @property
     def model_sha256(self) -> str:
@@ -209,6 +208,13 @@ class FlutterMap:
         return [w for w in windows if w.end_rpm > w.start_rpm]
 
     # -- (de)serialisation -----------------------------------------------------------------
+    def summary(self, compute_time_s: float) -> str:
+        """The map in words (disk, critical speeds, zones, interlacing, warnings), as
+        ``disk-flutter map`` prints it; ``compute_time_s``: how long the map took, s."""
+        from .summary import map_summary
+
+        return map_summary(self, compute_time_s)
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "schema": SCHEMA,

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..vocabulary import Wave, mode_label
+from ..vocabulary import Wave, ZoneKind, mode_label
 from .eigen import (
     ModeSet,
     eigenvalues,
@@ -49,8 +49,6 @@ from .system import DiskSystem
 FloatArray = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
 
-FLUTTER = "flutter"
-DIVERGENCE = "divergence"
 
 #: Frequency window (Hz) in which an unstable eigenvalue's continuation is sought: this
 #: floor plus LINK_DRIFT times the fastest drift of a wave, n_max / 60 Hz per rpm. A
@@ -95,7 +93,7 @@ class Zone:
     edges that are the ends of the searched range.
     """
 
-    kind: str
+    kind: ZoneKind
     start_rpm: float
     end_rpm: float
     modes: tuple[str, ...]
@@ -141,7 +139,7 @@ class Zone:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Zone:
         return cls(
-            kind=str(d["kind"]),
+            kind=_zone_kind(d["kind"]),
             start_rpm=float(d["start_rpm"]),
             end_rpm=float(d["end_rpm"]),
             modes=tuple(str(m) for m in d["modes"]),
@@ -153,6 +151,16 @@ class Zone:
             start_frequency_hz=float(d.get("start_frequency_hz", d["frequency_hz"])),
             end_frequency_hz=float(d.get("end_frequency_hz", d["frequency_hz"])),
         )
+
+
+def _zone_kind(v: Any) -> ZoneKind:
+    """A zone kind read from a file (ValueError naming the value if unknown)."""
+    if v not in ZONE_KINDS:
+        raise ValueError(f"zone kind = {v!r:.40}: kind must be 'flutter' or 'divergence'")
+    return ZoneKind(v)
+
+
+ZONE_KINDS = frozenset(k.value for k in ZoneKind)
 
 
 @dataclass(frozen=True)
@@ -891,7 +899,7 @@ def _divergence_zone(
             else (mode_label(Wave.ST, n, s),) * 2
         )
     return Zone(
-        kind=DIVERGENCE,
+        kind=ZoneKind.DIVERGENCE,
         start_rpm=float(start),
         end_rpm=float(end),
         modes=modes,
@@ -928,7 +936,7 @@ def _flutter_zone(
         probe.system, sets, end if open_start else start, f1 if open_start else f0, open_start
     )
     return Zone(
-        kind=FLUTTER,
+        kind=ZoneKind.FLUTTER,
         start_rpm=float(start),
         end_rpm=float(end),
         modes=modes,

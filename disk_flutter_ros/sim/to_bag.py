@@ -21,15 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from .bag import PROJECT_METADATA, BagWriter
-from .bag.schemas import codec
-from .sim import ProbeFrameData, SimConfig, SimEvent, SpeedSample
-from .solver.model import DiskModel
-from .vocabulary import PROBE_TOPIC, SPEED_TOPIC
+from ..bag import PROJECT_METADATA, BagWriter
+from ..bag.schemas import codec
+from ..solver.model import DiskModel
+from ..vocabulary import NS_PER_S, PROBE_TOPIC, SPEED_TOPIC, stamp_fields
+from . import ProbeFrameData, SimConfig, SimEvent, SpeedSample
 
 SPEED_TYPE = "disk_flutter_msgs/msg/SpindleSpeed"
 PROBE_TYPE = "disk_flutter_msgs/msg/ProbeFrame"
-NS = 1_000_000_000
 
 #: std_msgs/Header's stamp (int32 sec, uint32 nanosec), right after the 4-byte CDR header.
 _STAMP = struct.Struct("<iI")
@@ -39,10 +38,6 @@ _U32 = struct.Struct("<I")
 _F32 = np.dtype("<f4")
 
 
-def _stamp(ns: int) -> dict[str, int]:
-    return {"sec": ns // NS, "nanosec": ns % NS}
-
-
 def topic(namespace: str, name: str) -> str:
     return f"{namespace.rstrip('/')}/{name}"
 
@@ -50,7 +45,7 @@ def topic(namespace: str, name: str) -> str:
 def speed_message(ev: SpeedSample, saw_id: str) -> dict[str, Any]:
     """The SpindleSpeed message (a dict for the bag's codec) of a speed sample."""
     return {
-        "header": {"stamp": _stamp(ev.stamp_ns), "frame_id": ""},
+        "header": {"stamp": stamp_fields(ev.stamp_ns), "frame_id": ""},
         "saw_id": saw_id,
         "speed_rpm": float(ev.speed_rpm),
     }
@@ -59,7 +54,7 @@ def speed_message(ev: SpeedSample, saw_id: str) -> dict[str, Any]:
 def probe_message(ev: ProbeFrameData) -> dict[str, Any]:
     """The ProbeFrame message (a dict for the bag's codec) of a probe frame."""
     return {
-        "header": {"stamp": _stamp(ev.stamp_ns), "frame_id": ""},
+        "header": {"stamp": stamp_fields(ev.stamp_ns), "frame_id": ""},
         "probe_id": ev.probe_id,
         "sample_rate_hz": float(ev.sample_rate_hz),
         "radius_m": float(ev.radius_m),
@@ -110,7 +105,7 @@ class _Templates:
     def _patch_speed(template: bytes, ev: SpeedSample) -> bytes | None:
         out = bytearray(template)
         try:
-            _STAMP.pack_into(out, _STAMP_AT, ev.stamp_ns // NS, ev.stamp_ns % NS)
+            _STAMP.pack_into(out, _STAMP_AT, ev.stamp_ns // NS_PER_S, ev.stamp_ns % NS_PER_S)
             _F64.pack_into(out, len(out) - 8, float(ev.speed_rpm))
         except (struct.error, TypeError):
             return None
@@ -124,7 +119,7 @@ class _Templates:
             return None
         out = bytearray(template)
         try:
-            _STAMP.pack_into(out, _STAMP_AT, ev.stamp_ns // NS, ev.stamp_ns % NS)
+            _STAMP.pack_into(out, _STAMP_AT, ev.stamp_ns // NS_PER_S, ev.stamp_ns % NS_PER_S)
             _U32.pack_into(out, len(out) - 4, samples.shape[0])
         except (struct.error, TypeError):
             return None

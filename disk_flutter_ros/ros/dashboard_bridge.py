@@ -23,7 +23,7 @@ from disk_flutter_msgs.msg import FlutterStatus, SafeSpeed, Spectrum, SpindleSpe
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from ..ros import qos
+from ..dashboard.viewmodel import SAFE_SPEED_FIELDS, STATUS_FIELDS, DashboardHub
 from ..vocabulary import (
     DIAGNOSTICS_TOPIC,
     SAFE_SPEED_TOPIC,
@@ -31,7 +31,7 @@ from ..vocabulary import (
     SPEED_TOPIC,
     STATUS_TOPIC,
 )
-from .viewmodel import SAFE_SPEED_FIELDS, STATUS_FIELDS, DashboardHub
+from . import qos
 
 NODE_NAME = "flutter_dashboard"
 

@@ -8,9 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from ..monitor import MonitorConfig
+from ..replay.run import _SEVERITY, ReplayResult
 from ..solver.flutter_map import FlutterMap
 from ..vocabulary import State
-from .run import _SEVERITY, ReplayResult
 
 #: Words for the alarm levels and the advice directions (the report shows no raw codes).
 LEVEL_WORDS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
@@ -20,7 +20,7 @@ DIRECTION_WORDS = {-1: "lower", 0: "stay", 1: "raise"}
 def summary_line(result: ReplayResult) -> str:
     """One line: zones entered, the worst state, the peak amplitude, lock-ins, faults, and
     how the run ended, e.g. ``1 zone entered, worst FLUTTER, peak 450 µm, no lock-in``."""
-    states = [State(e["state"]) for e in result.events]
+    states = [e.state for e in result.events]
     n_zones = len(result.zones_entered)
     parts = [f"{n_zones} zone{'s' if n_zones != 1 else ''} entered"]
     rated = [st for st in states if st in _SEVERITY]
@@ -35,9 +35,9 @@ def summary_line(result: ReplayResult) -> str:
         parts.append(f"{n_fault} sensor-fault period{'s' if n_fault > 1 else ''}")
     if result.events:
         last = result.events[-1]
-        rpm = last.get("speed_rpm")
+        rpm = last.speed_rpm
         at = f" at {rpm:.0f} rpm" if isinstance(rpm, float) else ""
-        parts.append(f"ends {last['state']}{at}")
+        parts.append(f"ends {last.state.value}{at}")
     if result.errors:
         parts.append(f"{len(result.errors)} bag error{'s' if len(result.errors) > 1 else ''}")
     return ", ".join(parts)
@@ -121,20 +121,20 @@ def write_report(
     ``config``: the monitor settings of the replay (its alarm thresholds are drawn on the
     envelope); the defaults if omitted.
     """
-    from ..plots import INSTALL_HINT, matplotlib_available
+    from . import INSTALL_HINT, matplotlib_available
 
     cfg = config if config is not None else MonitorConfig()
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     drawn = matplotlib_available()
     if drawn:
-        from ..plots.replay import plot_campbell_overlay, plot_envelope, plot_timeline
+        from .replay import plot_campbell_overlay, plot_envelope, plot_timeline
 
         plot_campbell_overlay(result, fmap, out / "campbell_overlay.png")
         plot_timeline(result, fmap, out / "timeline.png")
         plot_envelope(result, out / "envelope.png", cfg)
     events = [
-        {**ev, "level_words": LEVEL_WORDS.get(int(ev["level"]), str(ev["level"]))}
+        {**ev.to_dict(), "level_words": LEVEL_WORDS.get(ev.level, str(ev.level))}
         for ev in result.events
     ]
     recs = [{**r, "advice": _advice(r)} for r in result.recommendations]
@@ -169,7 +169,10 @@ Duration: {result.duration_s:.1f} s of bag time</p>
 <h2>Figures</h2>{figures}
 <h2>State timeline</h2>{_table(events, ["t_s", "state", "level_words", "speed_rpm", "message"])}
 <h2>Zones entered</h2>{
-        _table(result.zones_entered, ["zone", "t_enter_s", "t_leave_s", "max_state"])
+        _table(
+            [z.to_dict() for z in result.zones_entered],
+            ["zone", "t_enter_s", "t_leave_s", "max_state"],
+        )
     }
 <h2>Lock-ins</h2>{_table(result.lockins, ["t_s", "zone", "freq_hz", "speed_rpm"])}
 <h2>Recommendations (each change of advice)</h2>{

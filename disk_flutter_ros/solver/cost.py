@@ -11,8 +11,8 @@ machine (one BLAS thread): 68 modes (the default disk, N = 8, S = 3) 1.6 s, 150 
 
 from __future__ import annotations
 
-from .errors import ConfigError
-from .solver.model import DiskModel
+from ..errors import ConfigError
+from .model import DiskModel
 
 #: Modes of the embedded default disk's basis (N = 8, S = 3) and its map's time (s).
 REFERENCE_MODES = 68
