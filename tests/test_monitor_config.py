@@ -9,10 +9,10 @@ import pytest
 
 from disk_flutter_ros.errors import ConfigError
 from disk_flutter_ros.monitor import MonitorConfig
-from disk_flutter_ros.monitor.config import _FLOAT_RULES, _INT_RULES
+from disk_flutter_ros.monitor.config import ranges
 
-FLOAT_FIELDS = sorted(_FLOAT_RULES)
-INT_FIELDS = sorted(_INT_RULES)
+FLOAT_FIELDS = sorted(n for n, r in ranges().items() if not r.integer)
+INT_FIELDS = sorted(n for n, r in ranges().items() if r.integer)
 
 
 def _bad_values() -> list[tuple[str, object]]:
@@ -23,7 +23,7 @@ def _bad_values() -> list[tuple[str, object]]:
             cases.append((name, math.inf))
         cases.append((name, -math.inf))
     for name in INT_FIELDS:
-        lo, hi = _INT_RULES[name]
+        lo, hi = int(ranges()[name].lo), int(ranges()[name].hi)
         cases += [(name, lo - 1), (name, hi + 1), (name, 2.5), (name, True), (name, "3")]
     cases += [
         ("peak_snr", 0.5),
@@ -118,3 +118,12 @@ def test_match_tolerance_is_absolute_or_relative():
     cfg = MonitorConfig(match_tolerance_hz=1.0, match_tolerance_rel=0.02)
     assert cfg.match_tolerance(10.0) == 1.0
     assert cfg.match_tolerance(1000.0) == pytest.approx(20.0)
+
+
+def test_every_setting_has_a_description_and_every_number_a_range():
+    from disk_flutter_ros.monitor.config import descriptions
+
+    docs = descriptions()
+    assert set(docs) == {f.name for f in fields(MonitorConfig)}
+    assert all(len(text) > 15 for text in docs.values()), docs
+    assert set(FLOAT_FIELDS) | set(INT_FIELDS) == set(docs) - {"expected_probes"}

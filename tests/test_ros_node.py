@@ -239,3 +239,35 @@ def test_qos_profiles_come_from_the_one_table(default_map):
             node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_monitor_parameters_declare_the_config_ranges_and_descriptions():
+    """The node's monitor.* parameters carry MonitorConfig's own ranges (from its field
+    metadata) and descriptions (from its docstring): rclpy refuses an out-of-range value
+    before the node sees it; in range, MonitorConfig's check still applies (domain 62)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from disk_flutter_ros.monitor.config import descriptions, ranges
+    from disk_flutter_ros.ros import params
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=62)
+    try:
+        node = rclpy.create_node("param_check", context=context)
+        params.declare(node)
+        desc = node.describe_parameter("monitor.window_s")
+        assert desc.description == descriptions()["window_s"] and "Welch" in desc.description
+        (fp,) = desc.floating_point_range
+        assert (fp.from_value, fp.to_value) == (0.0, 60.0) == (ranges()["window_s"].lo, 60.0)
+        assert "(0, 60]" in desc.additional_constraints
+        (ir,) = node.describe_parameter("monitor.max_peaks").integer_range
+        assert (ir.from_value, ir.to_value) == (1, 1000)
+        # no finite upper bound: no range descriptor (inf is allowed)
+        assert not node.describe_parameter("monitor.operating_max_rpm").floating_point_range
+        (res,) = node.set_parameters([Parameter("monitor.window_s", value=100.0)])
+        assert not res.successful and "window_s" in res.reason
+        assert node.get_parameter("monitor.window_s").value == 2.0
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

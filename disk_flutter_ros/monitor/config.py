@@ -6,12 +6,81 @@ value raises :class:`~disk_flutter_ros.errors.ConfigError` naming the field and 
 
 from __future__ import annotations
 
+import inspect
 import math
+import re
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from ..errors import ConfigError
+
+HOUR_S = 3600.0
+#: The field-metadata key of a setting's Range.
+RANGE = "range"
+
+
+def _is_int(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+@dataclass(frozen=True)
+class Range:
+    """The values a numeric setting may take: ``lo`` to ``hi`` (bounds included unless
+    said), finite unless ``allow_inf`` (+inf only), an integer if ``integer``.
+
+    Every setting has finite bounds (issue 18): wide enough for any saw, narrow enough
+    that no value can make the monitor allocate without bound or divide by a denormal
+    (window_s = 1e300, max_sample_rate_hz = 1e12 or 5e-324 were accepted and broke every
+    later frame). The one source of the ranges: :func:`validate` checks them and the node
+    declares them as its parameters' ranges.
+    """
+
+    lo: float
+    hi: float
+    lo_inclusive: bool = True
+    hi_inclusive: bool = True
+    allow_inf: bool = False
+    integer: bool = False
+
+    def describe(self) -> str:
+        """The rule in words, as the error says it."""
+        if self.integer:
+            return f"must be an integer in [{self.lo:g}, {self.hi:g}]"
+        left = "[" if self.lo_inclusive else "("
+        right = "]" if self.hi_inclusive else ")"
+        kind = "a number (inf allowed)" if self.allow_inf else "a finite number"
+        return f"must be {kind} in {left}{self.lo:g}, {self.hi:g}{right}"
+
+    def admits(self, v: object) -> bool:
+        """True if ``v`` keeps to the rule (a bool is never a number here)."""
+        if self.integer:
+            return _is_int(v) and self.lo <= v <= self.hi  # type: ignore[operator]
+        if not _is_number(v):
+            return False
+        fv = float(v)  # type: ignore[arg-type]
+        if math.isnan(fv) or (math.isinf(fv) and not (self.allow_inf and fv > 0)):
+            return False
+        below = fv < self.lo or (fv == self.lo and not self.lo_inclusive)
+        above = fv > self.hi or (fv == self.hi and not self.hi_inclusive)
+        return not (below or above)
+
+
+def _pos(hi: float) -> Range:
+    return Range(0.0, hi, lo_inclusive=False)
+
+
+def _nonneg(hi: float) -> Range:
+    return Range(0.0, hi)
+
+
+def _ranged(default: Any, rule: Range) -> Any:
+    """A dataclass field with its default and its :class:`Range` (field metadata)."""
+    return field(default=default, metadata={RANGE: rule})
 
 
 @dataclass(frozen=True)
@@ -124,55 +193,57 @@ class MonitorConfig:
     """
 
     # spectrum and peaks
-    window_s: float = 2.0
-    segment_s: float = 1.0
-    spectrum_rate_hz: float = 5.0
-    min_freq_hz: float = 1.5
-    max_freq_hz: float = 2000.0
-    peak_snr: float = 6.0
-    min_peak_amplitude_m: float = 2e-7
-    max_peaks: int = 8
+    window_s: float = _ranged(2.0, _pos(60.0))
+    segment_s: float = _ranged(1.0, _pos(60.0))
+    spectrum_rate_hz: float = _ranged(5.0, _pos(100.0))
+    min_freq_hz: float = _ranged(1.5, _nonneg(1e5))
+    max_freq_hz: float = _ranged(2000.0, _pos(1e6))
+    peak_snr: float = _ranged(6.0, Range(1.0, 1e6))
+    min_peak_amplitude_m: float = _ranged(2e-7, _nonneg(1.0))
+    max_peaks: int = _ranged(8, Range(1, 1000, integer=True))
     # matching
-    match_tolerance_hz: float = 1.0
-    match_tolerance_rel: float = 0.02
-    runout_orders: int = 1
+    match_tolerance_hz: float = _ranged(1.0, _pos(1e3))
+    match_tolerance_rel: float = _ranged(0.02, Range(0.0, 0.5, hi_inclusive=False))
+    runout_orders: int = _ranged(1, Range(0, 100, integer=True))
     # growth
-    growth_window_s: float = 3.0
-    growth_min_points: int = 5
-    growth_threshold_1_s: float = 0.2
+    growth_window_s: float = _ranged(3.0, _pos(600.0))
+    growth_min_points: int = _ranged(5, Range(3, 100000, integer=True))
+    growth_threshold_1_s: float = _ranged(0.2, _nonneg(1e4))
     # lock-in
-    lockin_window_s: float = 3.0
-    lockin_min_speed_change_rpm: float = 40.0
-    lockin_max_spread_hz: float = 0.4
+    lockin_window_s: float = _ranged(3.0, _pos(600.0))
+    lockin_min_speed_change_rpm: float = _ranged(40.0, _pos(1e5))
+    lockin_max_spread_hz: float = _ranged(0.4, _pos(1e4))
     # alarm state machine
-    approach_margin_rpm: float = 50.0
-    critical_margin_rpm: float = 20.0
-    approach_horizon_s: float = 5.0
-    speed_trend_window_s: float = 2.0
-    hysteresis_rpm: float = 20.0
-    amplitude_hysteresis_ratio: float = 0.2
-    flutter_amplitude_m: float = 5e-4
-    resonance_amplitude_m: float = 1e-4
-    min_dwell_s: float = 3.0
-    confirm_count: int = 1
+    approach_margin_rpm: float = _ranged(50.0, _nonneg(1e5))
+    critical_margin_rpm: float = _ranged(20.0, _nonneg(1e5))
+    approach_horizon_s: float = _ranged(5.0, _nonneg(HOUR_S))
+    speed_trend_window_s: float = _ranged(2.0, _pos(600.0))
+    hysteresis_rpm: float = _ranged(20.0, _nonneg(1e4))
+    amplitude_hysteresis_ratio: float = _ranged(0.2, Range(0.0, 1.0, hi_inclusive=False))
+    flutter_amplitude_m: float = _ranged(5e-4, _pos(1.0))
+    resonance_amplitude_m: float = _ranged(1e-4, _pos(1.0))
+    min_dwell_s: float = _ranged(3.0, _nonneg(HOUR_S))
+    confirm_count: int = _ranged(1, Range(1, 1000, integer=True))
     # data quality
-    speed_timeout_s: float = 1.0
-    probe_timeout_s: float = 1.0
-    gap_tolerance_s: float = 0.005
-    gap_fill_max_s: float = 0.1
-    fault_hold_s: float = 2.0
-    saturation_m: float = 2e-3
-    flat_std_floor_m: float = 1e-9
-    flat_window_s: float = 0.5
-    max_speed_rpm: float = 10000.0
-    max_sample_rate_hz: float = 200000.0
-    max_probes: int = 16
+    speed_timeout_s: float = _ranged(1.0, _pos(HOUR_S))
+    probe_timeout_s: float = _ranged(1.0, _pos(HOUR_S))
+    gap_tolerance_s: float = _ranged(0.005, _nonneg(60.0))
+    gap_fill_max_s: float = _ranged(0.1, _nonneg(60.0))
+    fault_hold_s: float = _ranged(2.0, _nonneg(HOUR_S))
+    saturation_m: float = _ranged(2e-3, _pos(1.0))
+    flat_std_floor_m: float = _ranged(1e-9, _nonneg(1.0))
+    flat_window_s: float = _ranged(0.5, _pos(60.0))
+    max_speed_rpm: float = _ranged(10000.0, _pos(1e6))
+    max_sample_rate_hz: float = _ranged(200000.0, Range(1.0, 1e7))
+    max_probes: int = _ranged(16, Range(1, 10000, integer=True))
     expected_probes: tuple[str, ...] = ()
     # recommendation
-    operating_min_rpm: float = 0.0
-    operating_max_rpm: float = math.inf
-    recommend_margin_rpm: float = 75.0
-    recommend_critical_margin_rpm: float = 45.0
+    operating_min_rpm: float = _ranged(0.0, _nonneg(1e6))
+    operating_max_rpm: float = _ranged(
+        math.inf, Range(0.0, math.inf, lo_inclusive=False, allow_inf=True)
+    )
+    recommend_margin_rpm: float = _ranged(75.0, _nonneg(1e5))
+    recommend_critical_margin_rpm: float = _ranged(45.0, _nonneg(1e5))
 
     def __post_init__(self) -> None:
         validate(self)
@@ -216,89 +287,35 @@ class MonitorConfig:
         return cls(**kwargs)
 
 
-def _is_int(v: object) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_number(v: object) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
 #: field name -> True for float fields (ints are converted by from_dict).
 _FLOAT_FIELDS: dict[str, bool] = {f.name: f.type in ("float", float) for f in fields(MonitorConfig)}
 
-
-# Rules: (lower bound, lower inclusive, upper bound, upper inclusive, allow +inf). Every
-# field has finite bounds (issue 18): wide enough for any saw, narrow enough that no value
-# can make the monitor allocate without bound or divide by a denormal (window_s = 1e300,
-# max_sample_rate_hz = 1e12 or 5e-324 were accepted and broke every later frame).
-def _pos(hi: float) -> tuple[float, bool, float, bool, bool]:
-    return (0.0, False, hi, True, False)
-
-
-def _nonneg(hi: float) -> tuple[float, bool, float, bool, bool]:
-    return (0.0, True, hi, True, False)
-
-
-HOUR_S = 3600.0
-_FLOAT_RULES: dict[str, tuple[float, bool, float, bool, bool]] = {
-    "window_s": _pos(60.0),
-    "segment_s": _pos(60.0),
-    "spectrum_rate_hz": _pos(100.0),
-    "min_freq_hz": _nonneg(1e5),
-    "max_freq_hz": _pos(1e6),
-    "peak_snr": (1.0, True, 1e6, True, False),
-    "min_peak_amplitude_m": _nonneg(1.0),
-    "match_tolerance_hz": _pos(1e3),
-    "match_tolerance_rel": (0.0, True, 0.5, False, False),
-    "growth_window_s": _pos(600.0),
-    "growth_threshold_1_s": _nonneg(1e4),
-    "lockin_window_s": _pos(600.0),
-    "lockin_min_speed_change_rpm": _pos(1e5),
-    "lockin_max_spread_hz": _pos(1e4),
-    "approach_margin_rpm": _nonneg(1e5),
-    "critical_margin_rpm": _nonneg(1e5),
-    "approach_horizon_s": _nonneg(HOUR_S),
-    "speed_trend_window_s": _pos(600.0),
-    "hysteresis_rpm": _nonneg(1e4),
-    "amplitude_hysteresis_ratio": (0.0, True, 1.0, False, False),
-    "flutter_amplitude_m": _pos(1.0),
-    "resonance_amplitude_m": _pos(1.0),
-    "min_dwell_s": _nonneg(HOUR_S),
-    "speed_timeout_s": _pos(HOUR_S),
-    "probe_timeout_s": _pos(HOUR_S),
-    "gap_tolerance_s": _nonneg(60.0),
-    "gap_fill_max_s": _nonneg(60.0),
-    "fault_hold_s": _nonneg(HOUR_S),
-    "saturation_m": _pos(1.0),
-    "flat_std_floor_m": _nonneg(1.0),
-    "flat_window_s": _pos(60.0),
-    "max_speed_rpm": _pos(1e6),
-    "max_sample_rate_hz": (1.0, True, 1e7, True, False),
-    "operating_min_rpm": _nonneg(1e6),
-    "operating_max_rpm": (0.0, False, math.inf, True, True),
-    "recommend_margin_rpm": _nonneg(1e5),
-    "recommend_critical_margin_rpm": _nonneg(1e5),
-}
 #: Most samples a probe's ring may hold: max(window_s, flat_window_s) x
 #: max_sample_rate_hz (64 MiB of float64; the default is 2 s x 200 kHz = 400,000).
 MAX_RING_SAMPLES = 1 << 23
 
-# (minimum, maximum) of the integer fields
-_INT_RULES: dict[str, tuple[int, int]] = {
-    "max_peaks": (1, 1000),
-    "runout_orders": (0, 100),
-    "growth_min_points": (3, 100000),
-    "confirm_count": (1, 1000),
-    "max_probes": (1, 10000),
-}
+
+def descriptions() -> dict[str, str]:
+    """Each setting's description (one line), read from the Attributes section of
+    MonitorConfig's docstring: the one place the settings are described (the node's
+    parameter descriptors show them)."""
+    out: dict[str, str] = {}
+    name = None
+    for line in inspect.cleandoc(MonitorConfig.__doc__ or "").splitlines():
+        head = re.match(r"^(\w+) : ", line)
+        if head:
+            name = head.group(1)
+            out[name] = ""
+        elif name is not None and line.startswith("    "):
+            out[name] = f"{out[name]} {line.strip()}".strip()
+        elif line.strip():
+            name = None
+    return out
 
 
-def _describe(lo: float, lo_in: bool, hi: float, hi_in: bool, allow_inf: bool) -> str:
-    left = "[" if lo_in else "("
-    right = "]" if hi_in else ")"
-    kind = "a number (inf allowed)" if allow_inf else "a finite number"
-    return f"must be {kind} in {left}{lo:g}, {hi:g}{right}"
+def ranges() -> dict[str, Range]:
+    """Every numeric setting's Range, by field name."""
+    return {f.name: f.metadata[RANGE] for f in fields(MonitorConfig) if RANGE in f.metadata}
 
 
 def validate(c: MonitorConfig) -> None:
@@ -309,20 +326,10 @@ def validate(c: MonitorConfig) -> None:
     ConfigError
         Naming the first offending field and its value.
     """
-    for name, (lo, lo_in, hi, hi_in, allow_inf) in _FLOAT_RULES.items():
+    for name, rule in ranges().items():
         v = getattr(c, name)
-        why = _describe(lo, lo_in, hi, hi_in, allow_inf)
-        if not _is_number(v):
-            raise ConfigError(name, v, why)
-        fv = float(v)
-        if math.isnan(fv) or (math.isinf(fv) and not (allow_inf and fv > 0)):
-            raise ConfigError(name, v, why)
-        if fv < lo or (fv == lo and not lo_in) or fv > hi or (fv == hi and not hi_in):
-            raise ConfigError(name, v, why)
-    for name, (ilo, ihi) in _INT_RULES.items():
-        v = getattr(c, name)
-        if not _is_int(v) or not ilo <= v <= ihi:
-            raise ConfigError(name, v, f"must be an integer in [{ilo}, {ihi}]")
+        if not rule.admits(v):
+            raise ConfigError(name, v, rule.describe())
     probes = c.expected_probes
     if not isinstance(probes, tuple) or not all(isinstance(p, str) and p for p in probes):
         raise ConfigError("expected_probes", probes, "must be a tuple of non-empty strings")

@@ -15,11 +15,17 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
 from rclpy.node import Node
 
 from ..errors import ConfigError
 from ..monitor import MonitorConfig
+from ..monitor.config import descriptions, ranges
 from ..vocabulary import DEFAULT_SAW_ID
 
 MONITOR_PREFIX = "monitor."
@@ -83,15 +89,28 @@ def declare(node: Node) -> None:
             desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
         node.declare_parameter(f.name, value, desc)
     mon = MonitorConfig().to_dict()
+    rules, docs = ranges(), descriptions()
     for name, value in mon.items():
         if isinstance(value, tuple):
             value = list(value)
         desc = ParameterDescriptor(
             name=MONITOR_PREFIX + name,
             type=_ptype(value),
-            description=f"MonitorConfig.{name} (see disk_flutter_ros/monitor/config.py)",
+            description=docs[name],
+            additional_constraints=rules[name].describe() if name in rules else "",
             dynamic_typing=isinstance(value, list),
         )
+        rule = rules.get(name)
+        if rule is not None and rule.integer:
+            desc.integer_range = [
+                IntegerRange(from_value=int(rule.lo), to_value=int(rule.hi), step=1)
+            ]
+        elif rule is not None and math.isfinite(rule.hi):
+            # inclusive in ROS: an open bound's own value passes the range and is then
+            # refused by MonitorConfig's check (with its reason), like any invalid value
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=rule.lo, to_value=rule.hi, step=0.0)
+            ]
         node.declare_parameter(MONITOR_PREFIX + name, value, desc)
 
 
