@@ -25,7 +25,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..solver.critical import CriticalSpeed
 from ..solver.flutter_map import FlutterMap
+from ..solver.zones import Zone
 from ..vocabulary import State
 from .alarm import Condition
 from .assessment import Peak
@@ -35,14 +37,49 @@ from .recommend import zone_label
 
 
 @dataclass(frozen=True)
+class SpeedPosition:
+    """Where the speed is on the map: the speed (rpm) and its trend (rpm/s); the zone it
+    is in, else the nearest one, and the distance to it (rpm, 0 inside); the nearest
+    critical speed and the distance to it (rpm); the zone or critical speed the trend
+    reaches soon, in words (``""``: none). Unknown: NaN, inf distances, None."""
+
+    speed_rpm: float = math.nan
+    speed_trend_rpm_s: float = math.nan
+    zone: Zone | None = None
+    in_zone: bool = False
+    distance_to_zone_rpm: float = math.inf
+    critical: CriticalSpeed | None = None
+    distance_to_critical_rpm: float = math.inf
+    heading: str = ""
+
+    @classmethod
+    def locate(
+        cls, speed_rpm: float, speed_trend_rpm_s: float, fmap: FlutterMap, horizon_s: float
+    ) -> SpeedPosition:
+        """The position of ``speed_rpm`` (rpm) moving at ``speed_trend_rpm_s`` (rpm/s) on
+        ``fmap``, looking ``horizon_s`` (s) ahead."""
+        if not math.isfinite(speed_rpm):
+            return cls(speed_rpm, speed_trend_rpm_s)
+        inside = fmap.zone_at(speed_rpm)
+        near, dist = fmap.nearest_zone(speed_rpm)
+        crit, crit_dist = fmap.nearest_critical(speed_rpm)
+        return cls(
+            speed_rpm,
+            speed_trend_rpm_s,
+            zone=inside if inside is not None else near,
+            in_zone=inside is not None,
+            distance_to_zone_rpm=dist,
+            critical=crit,
+            distance_to_critical_rpm=crit_dist,
+            heading=heading_into(speed_rpm, speed_trend_rpm_s, fmap, horizon_s),
+        )
+
+
+@dataclass(frozen=True)
 class Observed:
     """What the alarm rules look at (rpm, m, 1/s; inf / None when unknown)."""
 
-    speed_rpm: float
-    in_zone: bool
-    distance_to_zone_rpm: float
-    distance_to_critical_rpm: float
-    heading: str
+    position: SpeedPosition
     vibration_m: float
     zone_component: Peak | None
     lockin: LockIn
@@ -89,14 +126,15 @@ def alarm_conditions(obs: Observed, fmap: FlutterMap, cfg: MonitorConfig) -> dic
         and math.isfinite(comp.growth_rate_1_s)
         and comp.growth_rate_1_s >= cfg.growth_threshold_1_s
     )
-    dist, crit = obs.distance_to_zone_rpm, obs.distance_to_critical_rpm
-    beyond = obs.speed_rpm > fmap.max_rpm
+    pos = obs.position
+    dist, crit = pos.distance_to_zone_rpm, pos.distance_to_critical_rpm
+    beyond = pos.speed_rpm > fmap.max_rpm
     return {
         State.SENSOR_FAULT: Condition(obs.faults, obs.faults),
         State.STALE: Condition(obs.stale, obs.stale),
         State.LOCKED_IN: Condition(obs.lockin.entry, obs.lockin.hold),
         State.FLUTTER: Condition(
-            (obs.in_zone and growing) or amp >= cfg.flutter_amplitude_m or obs.beyond_range,
+            (pos.in_zone and growing) or amp >= cfg.flutter_amplitude_m or obs.beyond_range,
             (dist <= hyst and comp is not None)
             or amp >= cfg.flutter_amplitude_m * keep
             or obs.beyond_range,
@@ -108,11 +146,11 @@ def alarm_conditions(obs: Observed, fmap: FlutterMap, cfg: MonitorConfig) -> dic
         State.APPROACHING: Condition(
             dist <= cfg.approach_margin_rpm
             or crit <= cfg.critical_margin_rpm
-            or bool(obs.heading)
+            or bool(pos.heading)
             or beyond,
             dist <= cfg.approach_margin_rpm + hyst
             or crit <= cfg.critical_margin_rpm + hyst
-            or bool(obs.heading)
-            or obs.speed_rpm > fmap.max_rpm - hyst,
+            or bool(pos.heading)
+            or pos.speed_rpm > fmap.max_rpm - hyst,
         ),
     }

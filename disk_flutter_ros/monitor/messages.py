@@ -5,10 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..solver.critical import CriticalSpeed
-from ..solver.zones import Zone
 from ..vocabulary import State
 from .assessment import Peak, Recommendation
+from .conditions import SpeedPosition
 from .lockin import LockIn
 from .recommend import zone_label
 
@@ -18,13 +17,7 @@ class Situation:
     """Everything a message may mention (NaN / None when unknown)."""
 
     state: State
-    speed_rpm: float
-    zone: Zone | None
-    in_zone: bool
-    distance_to_zone_rpm: float
-    critical: CriticalSpeed | None
-    distance_to_critical_rpm: float
-    heading: str
+    position: SpeedPosition
     vibration: Peak | None
     zone_component: Peak | None
     lockin: LockIn
@@ -72,17 +65,18 @@ def _list(items: tuple[str, ...]) -> str:
 
 
 def _approach_text(s: Situation) -> str:
-    if s.speed_rpm > s.map_max_rpm:
+    p = s.position
+    if p.speed_rpm > s.map_max_rpm:
         return (
-            f"BEYOND THE MAP: {_rpm(s.speed_rpm)} is above the flutter map's range "
+            f"BEYOND THE MAP: {_rpm(p.speed_rpm)} is above the flutter map's range "
             f"({s.map_max_rpm:.0f} rpm), stability is unknown: {action(s.recommendation)}."
         )
-    if s.in_zone and s.zone is not None:
+    if p.in_zone and p.zone is not None:
         return (
-            f"INSIDE {s.zone.kind} zone {zone_label(s.zone)} at {_rpm(s.speed_rpm)}, no "
+            f"INSIDE {p.zone.kind} zone {zone_label(p.zone)} at {_rpm(p.speed_rpm)}, no "
             f"growing flutter measured yet: {action(s.recommendation)}."
         )
-    if s.heading:
+    if p.heading:
         rec = s.recommendation
         todo = action(rec)
         if rec.direction == 0 and math.isfinite(rec.window_end_rpm):
@@ -90,20 +84,20 @@ def _approach_text(s: Situation) -> str:
                 f"keep the speed inside the stable window {rec.window_start_rpm:.0f}-"
                 f"{rec.window_end_rpm:.0f} rpm"
             )
-        return f"APPROACHING: {s.heading}: {todo}."
-    if s.zone is not None and s.distance_to_zone_rpm <= s.distance_to_critical_rpm:
-        side = "below" if s.speed_rpm < s.zone.start_rpm else "above"
+        return f"APPROACHING: {p.heading}: {todo}."
+    if p.zone is not None and p.distance_to_zone_rpm <= p.distance_to_critical_rpm:
+        side = "below" if p.speed_rpm < p.zone.start_rpm else "above"
         return (
-            f"APPROACHING {s.zone.kind} zone {zone_label(s.zone)}: {_rpm(s.speed_rpm)} is "
-            f"{s.distance_to_zone_rpm:.0f} rpm {side} it: {action(s.recommendation)}."
+            f"APPROACHING {p.zone.kind} zone {zone_label(p.zone)}: {_rpm(p.speed_rpm)} is "
+            f"{p.distance_to_zone_rpm:.0f} rpm {side} it: {action(s.recommendation)}."
         )
-    if s.critical is not None:
+    if p.critical is not None:
         return (
-            f"APPROACHING critical speed {s.critical.rpm:.0f} rpm (n={s.critical.n}, "
-            f"s={s.critical.s}): {_rpm(s.speed_rpm)} is {s.distance_to_critical_rpm:.0f} rpm "
+            f"APPROACHING critical speed {p.critical.rpm:.0f} rpm (n={p.critical.n}, "
+            f"s={p.critical.s}): {_rpm(p.speed_rpm)} is {p.distance_to_critical_rpm:.0f} rpm "
             f"from it: {action(s.recommendation)}."
         )
-    return f"APPROACHING an unstable speed at {_rpm(s.speed_rpm)}: {action(s.recommendation)}."
+    return f"APPROACHING an unstable speed at {_rpm(p.speed_rpm)}: {action(s.recommendation)}."
 
 
 def _beyond_text(s: Situation) -> str:
@@ -130,6 +124,7 @@ def compose(s: Situation) -> str:
 
 
 def _compose(s: Situation) -> str:
+    p = s.position
     st = s.state
     if st in (State.SENSOR_FAULT, State.STALE) and not (
         s.faults if st is State.SENSOR_FAULT else s.stale
@@ -152,7 +147,7 @@ def _compose(s: Situation) -> str:
     if st is State.LOCKED_IN:
         zone = f" (frequency of zone {zone_label(s.lockin.zone)})" if s.lockin.zone else ""
         return (
-            f"LOCKED-IN FLUTTER at {s.lockin.freq_hz:.1f} Hz{zone} at {_rpm(s.speed_rpm)}: "
+            f"LOCKED-IN FLUTTER at {s.lockin.freq_hz:.1f} Hz{zone} at {_rpm(p.speed_rpm)}: "
             f"the vibration stays on the zone's frequency "
             + (
                 f"although the speed left the zone, changing by {s.lockin.speed_change_rpm:.0f} rpm"
@@ -167,42 +162,42 @@ def _compose(s: Situation) -> str:
         )
     if st is State.FLUTTER:
         c, v = s.zone_component, s.vibration
-        if c is not None and s.zone is not None and math.isfinite(c.growth_rate_1_s):
-            if s.in_zone:
-                where = f" in zone {zone_label(s.zone)}"
+        if c is not None and p.zone is not None and math.isfinite(c.growth_rate_1_s):
+            if p.in_zone:
+                where = f" in zone {zone_label(p.zone)}"
             else:
-                side = "below" if s.speed_rpm < s.zone.start_rpm else "above"
-                where = f", {s.distance_to_zone_rpm:.0f} rpm {side} zone {zone_label(s.zone)}"
+                side = "below" if p.speed_rpm < p.zone.start_rpm else "above"
+                where = f", {p.distance_to_zone_rpm:.0f} rpm {side} zone {zone_label(p.zone)}"
             rate = c.growth_rate_1_s
             trend = f"growing at {rate:.2f} 1/s" if rate >= 0 else f"decaying at {-rate:.2f} 1/s"
             return (
-                f"FLUTTER at {_rpm(s.speed_rpm)}{where}: {c.freq_hz:.1f} Hz component "
+                f"FLUTTER at {_rpm(p.speed_rpm)}{where}: {c.freq_hz:.1f} Hz component "
                 f"{trend} ({_um(c.amplitude_m)}): {action(s.recommendation)} now."
             )
         if v is not None:
             return (
                 f"FLUTTER: {v.freq_hz:.1f} Hz vibration of {_um(v.amplitude_m)} at "
-                f"{_rpm(s.speed_rpm)} (alarm level {_um(s.flutter_amplitude_m)}): "
+                f"{_rpm(p.speed_rpm)} (alarm level {_um(s.flutter_amplitude_m)}): "
                 f"{action(s.recommendation)}, reduce the feed; stop if it grows."
             )
         return (
-            f"FLUTTER alarm held at {_rpm(s.speed_rpm)} while it clears: "
+            f"FLUTTER alarm held at {_rpm(p.speed_rpm)} while it clears: "
             f"{action(s.recommendation)}."
         )
     if st is State.RESONANCE:
         crit = (
-            f"critical speed {s.critical.rpm:.0f} rpm (n={s.critical.n}, s={s.critical.s})"
-            if s.critical is not None
+            f"critical speed {p.critical.rpm:.0f} rpm (n={p.critical.n}, s={p.critical.s})"
+            if p.critical is not None
             else "a critical speed"
         )
         v = s.vibration
         what = f"{_um(v.amplitude_m)} at {v.freq_hz:.1f} Hz" if v is not None else "large vibration"
-        return f"RESONANCE near {crit} at {_rpm(s.speed_rpm)}: {what}: {action(s.recommendation)}."
+        return f"RESONANCE near {crit} at {_rpm(p.speed_rpm)}: {what}: {action(s.recommendation)}."
     if st is State.APPROACHING:
         return _approach_text(s)
     where = (
-        f"{s.distance_to_zone_rpm:.0f} rpm from the nearest zone {zone_label(s.zone)}"
-        if s.zone is not None
+        f"{p.distance_to_zone_rpm:.0f} rpm from the nearest zone {zone_label(p.zone)}"
+        if p.zone is not None
         else "no instability zone in the map"
     )
-    return f"OK at {_rpm(s.speed_rpm)}: {where}."
+    return f"OK at {_rpm(p.speed_rpm)}: {where}."

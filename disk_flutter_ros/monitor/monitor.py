@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..solver.critical import CriticalSpeed
 from ..solver.flutter_map import FlutterMap, PredictedLine
 from ..solver.zones import Zone
 from ..threads import blas_limited
@@ -30,7 +29,7 @@ from ..vocabulary import STATE_LEVEL, PeakKind, State
 from .alarm import AlarmStateMachine
 from .assessment import Assessment, Peak, Recommendation
 from .buffers import NS_PER_S, ProbeStream, TimeSeries
-from .conditions import Observed, alarm_conditions, heading_into
+from .conditions import Observed, SpeedPosition, alarm_conditions
 from .config import MonitorConfig
 from .faults import FaultLog
 from .growth import GrowthHistory, centred_times, growth_rates
@@ -776,26 +775,9 @@ class Monitor:
 
         beyond = self._beyond_probes(now)
         _, speed = self._latest_speed()
-        accel = self._acceleration()
-        zone: Zone | None = None
-        in_zone = False
-        dist = crit_dist = math.inf
-        crit: CriticalSpeed | None = None
-        heading = ""
-        if math.isfinite(speed):
-            inside = fmap.zone_at(speed)
-            near, dist = fmap.nearest_zone(speed)
-            zone = inside if inside is not None else near
-            in_zone = inside is not None
-            crit, crit_dist = fmap.nearest_critical(speed)
-            heading = heading_into(speed, accel, fmap, cfg.approach_horizon_s)
-
+        pos = SpeedPosition.locate(speed, self._acceleration(), fmap, cfg.approach_horizon_s)
         observed = Observed(
-            speed_rpm=speed,
-            in_zone=in_zone,
-            distance_to_zone_rpm=dist,
-            distance_to_critical_rpm=crit_dist,
-            heading=heading,
+            position=pos,
             vibration_m=an.vibration.amplitude_m if an.vibration is not None else 0.0,
             zone_component=an.zone_component,
             lockin=an.lockin,
@@ -809,13 +791,7 @@ class Monitor:
         locked = self._alarm.raised(State.LOCKED_IN)
         situation = Situation(
             state=state,
-            speed_rpm=speed,
-            zone=zone,
-            in_zone=in_zone,
-            distance_to_zone_rpm=dist,
-            critical=crit,
-            distance_to_critical_rpm=crit_dist,
-            heading=heading,
+            position=pos,
             vibration=an.vibration,
             zone_component=an.zone_component,
             lockin=an.lockin,
@@ -839,13 +815,7 @@ class Monitor:
             compose(situation),
             faults + stale,
             rec,
-            speed_rpm=speed,
-            speed_trend_rpm_s=accel,
-            zone=zone,
-            in_zone=in_zone,
-            distance_to_zone_rpm=dist,
-            critical=crit,
-            distance_to_critical_rpm=crit_dist,
+            pos,
             dominant=dom,
             locked_in=locked,
             peaks=an.peaks,
@@ -875,6 +845,7 @@ class Monitor:
             "monitoring is unreliable.",
             faults,
             rec,
+            SpeedPosition(),
         )
 
 
@@ -884,34 +855,28 @@ def _assessment(
     message: str,
     faults: tuple[str, ...],
     rec: Recommendation,
+    pos: SpeedPosition,
     *,
-    speed_rpm: float = math.nan,
-    speed_trend_rpm_s: float = math.nan,
-    zone: Zone | None = None,
-    in_zone: bool = False,
-    distance_to_zone_rpm: float = math.nan,
-    critical: CriticalSpeed | None = None,
-    distance_to_critical_rpm: float = math.nan,
     dominant: Peak | None = None,
     locked_in: bool = False,
     peaks: tuple[Peak, ...] = (),
     spectrum: Spectrum | None = None,
 ) -> Assessment:
     """The Assessment of one update; what is unknown (None) reads NaN / empty."""
-    nan, dom = math.nan, dominant
+    nan, dom, zone, critical = math.nan, dominant, pos.zone, pos.critical
     return Assessment(
         stamp_ns=now,
         state=state,
         level=STATE_LEVEL[state],
-        speed_rpm=speed_rpm,
-        speed_trend_rpm_s=speed_trend_rpm_s,
+        speed_rpm=pos.speed_rpm,
+        speed_trend_rpm_s=pos.speed_trend_rpm_s,
         zone_label=zone_label(zone) if zone is not None else "",
         zone_start_rpm=zone.start_rpm if zone is not None else nan,
         zone_end_rpm=zone.end_rpm if zone is not None else nan,
-        distance_to_zone_rpm=distance_to_zone_rpm if zone is not None else nan,
-        in_zone=in_zone,
+        distance_to_zone_rpm=pos.distance_to_zone_rpm if zone is not None else nan,
+        in_zone=pos.in_zone,
         critical_rpm=critical.rpm if critical is not None else nan,
-        distance_to_critical_rpm=distance_to_critical_rpm if critical is not None else nan,
+        distance_to_critical_rpm=pos.distance_to_critical_rpm if critical is not None else nan,
         dominant_freq_hz=dom.freq_hz if dom is not None else nan,
         matched_line=dom.label if dom is not None else "",
         matched_line_freq_hz=dom.line_freq_hz if dom is not None else nan,
