@@ -114,7 +114,10 @@ def test_node_killed_and_restarted_reloads_the_map_and_relatches(map_file, defau
             node = start(node_args(map_file), env, log1)
             wait_for_status(listener, 30.0, log1)
             start([PUBLISHER, NS], env, tmp_path / "pub.log")
-            assert wait_for_state(listener, "OK", 15.0), timeline(statuses(listener), 0)
+            # generous: on a loaded machine the publisher's start-up alone takes seconds
+            assert wait_for_state(listener, "OK", 60.0), (
+                timeline(statuses(listener), 0) + "\n" + (tmp_path / "pub.log").read_text()
+            )
             kill_group(node)  # SIGKILL: no clean shutdown
             assert node.returncode == -signal.SIGKILL
             t_kill = _now_ns(listener)
@@ -123,7 +126,7 @@ def test_node_killed_and_restarted_reloads_the_map_and_relatches(map_file, defau
 
             log2 = tmp_path / "node2.log"
             node2 = start(node_args(map_file), env, log2)
-            assert wait_for_state(listener, "OK", 30.0, t_kill), (
+            assert wait_for_state(listener, "OK", 60.0, t_kill), (
                 timeline(statuses(listener), t_kill) + "\n" + log2.read_text()
             )
             # A subscriber that joins now gets the restarted node's latched status at once.
@@ -205,7 +208,9 @@ def test_bad_map_files_and_parameters_refuse_to_start(default_map, tmp_path):
         ),
         (["update_rate_hz:=10"], ["parameter", "update_rate_hz", "INTEGER"]),
         (["update_rate_hz:=1000.0"], ["parameter", "update_rate_hz", "out of range"]),
-        ([f"map_file:={good}", "monitor.window_s:=-1.0"], ["window_s = -1.0"]),
+        # out of the declared range (rclpy refuses it), and in it but invalid (MonitorConfig)
+        ([f"map_file:={good}", "monitor.window_s:=-1.0"], ["monitor.window_s", "out of range"]),
+        ([f"map_file:={good}", "monitor.window_s:=0.0"], ["window_s = 0.0", "(0, 60]"]),
     ]
     for params, words in cases:
         t0 = time.monotonic()

@@ -33,7 +33,7 @@ from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 from disk_flutter_msgs.msg import FlutterStatus, ProbeFrame, SafeSpeed, Spectrum, SpindleSpeed
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -359,10 +359,12 @@ def run(args: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"disk-flutter monitor: error: {exc}\n")
         code = 2
     except ParameterException as exc:  # a parameter of the wrong type or out of its range
-        sys.stderr.write(
-            f"disk-flutter monitor: error: parameter {exc} (floating-point parameters need a "
-            "decimal point, e.g. update_rate_hz:=10.0)\n"
+        hint = (
+            " (floating-point parameters need a decimal point, e.g. update_rate_hz:=10.0)"
+            if isinstance(exc, InvalidParameterTypeException)
+            else ""
         )
+        sys.stderr.write(f"disk-flutter monitor: error: parameter {exc}{hint}\n")
         code = 2
     finally:
         if node is not None:
