@@ -1,8 +1,8 @@
 """The fast paths of the monitor give the same values as the plain computations.
 
 Welch segments reused across windows (WelchEstimator / welch_spectra) and batched peak
-search (find_peaks_many) against welch_spectrum / find_peaks, and the peak search against
-a plain bin-by-bin search; the bisection in TimeSeries.since; the ring's absolute sample
+search (peak_table) against the plain welch_spectrum (tests/spectrum_reference.py) and a
+plain bin-by-bin peak search; the bisection in TimeSeries.since; the ring's absolute sample
 count; the incremental growth history against the plain regression (log_slope), and the
 batched growth rates of several histories against one by one; matching and merging many
 peaks at once against a plain one-peak labelling and a plain greedy merge; the cached
@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from spectrum_reference import peaks_of, welch_spectrum
 from test_monitor_support import toy_map
 
 from disk_flutter_ros.monitor import MonitorConfig
@@ -36,11 +37,8 @@ from disk_flutter_ros.monitor.spectrum import (
     SpectrumRequest,
     WelchEstimator,
     _row_medians,
-    find_peaks,
-    find_peaks_many,
     peak_table,
     welch_spectra,
-    welch_spectrum,
 )
 from disk_flutter_ros.monitor.validate import rate_problem, sample_problems
 
@@ -118,17 +116,18 @@ def test_too_little_data_or_band_gives_none_in_batches():
     assert welch_spectra([short, low_rate], *BAND) == [None, None]
 
 
-def test_batched_peaks_equal_one_by_one():
+def test_batched_peaks_equal_the_plain_search_one_spectrum_at_a_time():
+    """Spectra of two bin counts and one without peaks, searched together: each gets what
+    the plain bin-by-bin search finds in it alone."""
     specs = []
     for seed in range(4):
         x = _signal(int(2 * FS), seed=seed)
         specs.append(welch_spectrum(f"p{seed}", x, FS, 10**9, 0.0, *BAND))
-    # another bin count, and a spectrum without peaks
     specs.append(welch_spectrum("q", _signal(2000, seed=9), 1000.0, 10**9, 0.0, *BAND))
     specs.append(welch_spectrum("z", np.zeros(4000), FS, 10**9, 0.0, *BAND))
     for max_peaks in (1, 3, 8):
-        many = find_peaks_many(specs, 6.0, 2e-7, max_peaks)
-        assert many == [find_peaks(s, 6.0, 2e-7, max_peaks) for s in specs]
+        many = peaks_of(peak_table(specs, 6.0, 2e-7, max_peaks), len(specs))
+        assert many == [_plain_peaks(s, 6.0, 2e-7, max_peaks) for s in specs]
     assert [len(p) for p in many[:4]] == [2, 2, 2, 2]
     assert many[-1] == []
 
@@ -227,7 +226,7 @@ def test_sample_checks_and_the_cached_rate_check():
 
 
 def _plain_peaks(spec: Spectrum, snr: float, min_amp: float, max_peaks: int) -> list[RawPeak]:
-    """find_peaks bin by bin: strong, largest of the five bins around it (bins beyond the
+    """The peak search bin by bin: strong, largest of the five bins around it (bins beyond the
     ends count as -inf), above its left neighbour; strongest first (ties: higher bin)."""
     a, line, n = spec.amplitude_m.tolist(), spec.line_amplitude_m.tolist(), spec.freq_hz.size
     thr = snr * spec.noise_floor_m
@@ -269,8 +268,8 @@ def test_peak_search_equals_the_plain_search(seed):
     specs.append(welch_spectrum("q", _signal(3000, seed=seed), 1000.0, 10**9, 0.0, *BAND))
     for snr, min_amp, max_peaks in [(6.0, 2e-7, 8), (3.0, 0.0, 3), (0.0, 0.0, 20), (6.0, 2e-7, 0)]:
         want = [_plain_peaks(s, snr, min_amp, max_peaks) for s in specs]
-        assert find_peaks_many(specs, snr, min_amp, max_peaks) == want
         table = peak_table(specs, snr, min_amp, max_peaks)
+        assert peaks_of(table, len(specs)) == want
         assert table.spectrum.tolist() == [i for i, w in enumerate(want) for _ in w]
         assert table.bin_index.tolist() == [p.index for w in want for p in w]
     assert peak_table([], 6.0, 2e-7, 8).freq_hz.size == 0

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from spectrum_reference import find_peaks, welch_spectrum
 from test_monitor_support import (
     F_ST01,
     Feeder,
@@ -22,7 +23,6 @@ from disk_flutter_ros.monitor import Monitor, MonitorConfig
 from disk_flutter_ros.monitor.buffers import ProbeStream, RingBuffer, TimeSeries
 from disk_flutter_ros.monitor.growth import log_slope
 from disk_flutter_ros.monitor.matching import match_peak
-from disk_flutter_ros.monitor.spectrum import find_peaks, welch_spectrum
 
 FS = 2000.0
 

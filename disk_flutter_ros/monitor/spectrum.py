@@ -16,7 +16,6 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numpy.lib.stride_tricks import sliding_window_view
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -273,57 +272,6 @@ def _spectra_from_power(
     ]
 
 
-def welch_spectrum(
-    probe_id: str,
-    samples: FloatArray,
-    sample_rate_hz: float,
-    end_stamp_ns: int,
-    speed_rpm: float,
-    window_s: float,
-    segment_s: float,
-    min_freq_hz: float,
-    max_freq_hz: float,
-) -> Spectrum | None:
-    """Welch amplitude spectrum of the newest ``window_s`` of ``samples``.
-
-    Parameters
-    ----------
-    probe_id : str
-        Probe name, copied into the result.
-    samples : ndarray
-        Contiguous samples (m), oldest first.
-    sample_rate_hz : float
-        Sample rate (Hz).
-    end_stamp_ns : int
-        Data time just after the last sample (ns).
-    speed_rpm : float
-        Current speed (rpm), copied into the result.
-    window_s, segment_s : float
-        Data span and Welch segment length (s); segments overlap by 50 %.
-    min_freq_hz, max_freq_hz : float
-        Analysis band (Hz).
-
-    Returns
-    -------
-    Spectrum or None
-        None when there is less than one segment of data or the band holds fewer than
-        five bins at this sample rate.
-    """
-    fs = float(sample_rate_hz)
-    grid = _welch_grid(fs, samples.size, window_s, segment_s, min_freq_hz, max_freq_hz)
-    if grid is None:
-        return None
-    nperseg, step, nseg, used, lo, hi = grid
-    data = samples[samples.size - used :]
-    segs = sliding_window_view(data, nperseg)[::step]
-    # Only the bins of the band (plus the lobe) are needed, but a full rfft is cheapest.
-    nbins = min(hi + LOBE_BINS, nperseg // 2) + 1
-    P = np.mean(np.array(_segment_powers(list(segs), nbins)), axis=0)
-    return _spectra_from_power(
-        [probe_id], P[None, :], fs, nperseg, nseg, used, lo, hi, [end_stamp_ns], [speed_rpm]
-    )[0]
-
-
 class WelchEstimator:
     """The Welch segments of one stream, each transformed once (see :func:`welch_spectra`).
 
@@ -366,7 +314,9 @@ def welch_spectra(
     min_freq_hz: float,
     max_freq_hz: float,
 ) -> list[Spectrum | None]:
-    """:func:`welch_spectrum` of each request's samples (same values), computed together.
+    """The Welch amplitude spectrum of the newest ``window_s`` of each request's samples
+    (``window_s``, ``segment_s``: data span and segment length, s, Hann window, 50 %
+    overlap; the band ``min_freq_hz`` to ``max_freq_hz``), computed together.
 
     Each request's estimator keeps the segment powers of its stream, so only the segments
     not seen in an earlier window are transformed; the new segments of all the requests
@@ -439,44 +389,9 @@ def welch_spectra(
     return out
 
 
-def find_peaks(
-    spec: Spectrum, peak_snr: float, min_peak_amplitude_m: float, max_peaks: int
-) -> list[RawPeak]:
-    """Peaks of ``spec`` above ``peak_snr`` times its median noise floor.
-
-    A peak is a bin that is the largest of the five around it, with amplitude at least
-    ``peak_snr * noise_floor_m`` and line amplitude at least ``min_peak_amplitude_m``.
-    Its frequency is refined by Gaussian (log-parabolic) interpolation over three bins.
-
-    Returns
-    -------
-    list of RawPeak
-        At most ``max_peaks``, strongest first.
-    """
-    return find_peaks_many([spec], peak_snr, min_peak_amplitude_m, max_peaks)[0]
-
-
-def find_peaks_many(
-    spectra: Sequence[Spectrum], peak_snr: float, min_peak_amplitude_m: float, max_peaks: int
-) -> list[list[RawPeak]]:
-    """:func:`find_peaks` of each spectrum (same results); spectra with the same number
-    of bins are searched as one array (:func:`peak_table`)."""
-    out: list[list[RawPeak]] = [[] for _ in spectra]
-    t = peak_table(spectra, peak_snr, min_peak_amplitude_m, max_peaks)
-    for i, k, f, a in zip(
-        t.spectrum.tolist(),
-        t.bin_index.tolist(),
-        t.freq_hz.tolist(),
-        t.amplitude_m.tolist(),
-        strict=True,
-    ):
-        out[i].append(RawPeak(f, a, k))
-    return out
-
-
 class PeakTable(NamedTuple):
     """The peaks of several spectra as arrays, one element per peak, ordered by spectrum
-    and strongest first within each (what :func:`find_peaks` gives, for every spectrum).
+    and strongest first within each.
 
     ``spectrum`` is the index of the peak's spectrum in the sequence searched,
     ``bin_index`` its bin, ``freq_hz`` the interpolated frequency (Hz), ``amplitude_m``
@@ -497,8 +412,14 @@ def _empty_table() -> PeakTable:
 def peak_table(
     spectra: Sequence[Spectrum], peak_snr: float, min_peak_amplitude_m: float, max_peaks: int
 ) -> PeakTable:
-    """The peaks of each spectrum (:func:`find_peaks`), as one :class:`PeakTable`;
-    spectra with the same number of bins are searched as one array."""
+    """The peaks of each spectrum above ``peak_snr`` times its median noise floor, as one
+    :class:`PeakTable`; spectra with the same number of bins are searched as one array.
+
+    A peak is a bin that is the largest of the five around it, with amplitude at least
+    ``peak_snr * noise_floor_m`` and line amplitude at least ``min_peak_amplitude_m``.
+    Its frequency is refined by Gaussian (log-parabolic) interpolation over three bins.
+    At most ``max_peaks`` per spectrum, strongest first.
+    """
     by_size: dict[int, list[int]] = {}
     for i, spec in enumerate(spectra):
         n = spec.amplitude_m.size
