@@ -419,173 +419,60 @@ class Simulator:
         ahead: _Prefetcher | None,
         log: RunLog,
     ) -> Iterator[SimEvent]:
+        """The run, block by block: drive, linear system, forces and nonlinearity, probe
+        readout, framing (one helper each; this loop only sequences them)."""
         cfg = self.config
         fs = cfg.sample_rate_hz
         dt = 1.0 / fs
         block = cfg.block_samples
-        hold = cfg.force_hold_samples
         total = max(1, round(profile.duration_s * fs))
         t_end = total / fs
-        n_p = len(self.probes)
-        frame_len = cfg.samples_per_frame
-        beta = 0.0 if math.isinf(cfg.saturation_amplitude_m) else cfg.nonlinear_damping_1_s_m2
-        lo, hi = np.float32(-cfg.probe_range_m), np.float32(cfg.probe_range_m)
-        noise_rms = np.float32(cfg.probe_noise_rms_m)
         ends = np.append(starts[1:], total)
-
         forces_rng, noise_rng = (
             np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(2)
         )
-        forces = HeldNoise(forces_rng, cfg.excitation_points + 1)
-        rms_idle = np.full(cfg.excitation_points + 1, cfg.excitation_force_rms_n)
-        rms_idle[-1] = 0.0
-        rms_cut = rms_idle.copy()
-        rms_cut[-1] = cfg.cut_force_rms_n
-        faults = (
-            FaultInjector(self.probes, cfg.probe_faults, cfg.probe_range_m)
-            if cfg.probe_faults
-            else None
-        )
-        runout = (
-            Runout(
-                self.probes,
-                cfg.runout_amplitude_m,
-                cfg.runout_phase_rad,
-                self.model.geometry.outer_radius_m,
-            )
-            if cfg.runout_amplitude_m > 0
-            else None
-        )
+        forcing = _Forcing(cfg, forces_rng)
+        readout = _Readout(self, noise_rng)
+        speeds = _SpeedSamples(self, t_end)
+        framer = _Framer(self)
         drive = Drive(
             float(profile.speed_rpm(0.0)),
             cfg.lock_in_amplitude_m,
             cfg.lock_in_release_fraction,
             cfg.drive_catch_up_rpm_s,
         )
-
-        key: tuple[float, float] | None = None
-        sigma = np.zeros(0)  # growth rates of the basis' modes, 1/s
-        sigma_max = 0.0  # the largest, >= 0
-        basis: ModalBasis | None = None
-        prop: BlockPropagator | None = None
-        unstable = np.zeros(0, dtype=bool)
-        any_unstable = False
-        z = np.zeros(0, dtype=complex)
-        rotor = 0.0
-        frame = np.empty((n_p, frame_len), dtype=np.float32)
-        fill = 0
-        frame_first = 0
-        pending: deque[SpeedSample] = deque()
-        speed_rate = cfg.speed_rate_hz
-        next_speed = 0
-        last_speed = math.ceil(t_end * speed_rate) - 1  # index of the last sample < t_end
-        while last_speed >= 0 and last_speed / speed_rate >= t_end:
-            last_speed -= 1
-
-        def frames(stamp: int, length: int) -> list[ProbeFrameData]:
-            return [
-                ProbeFrameData(
-                    p.probe_id, stamp, fs, p.radius_m, p.angle_rad, frame[i, :length].copy()
-                )
-                for i, p in enumerate(self.probes)
-            ]
-
+        modes = _ModalState()
         for ib, (g0, g1) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
             n = g1 - g0
             t0, t1 = g0 * dt, (g0 + n) * dt
-            amps = basis.amplitudes_m(z) if basis is not None else z.real
             # 1. drive
-            amp = float(amps[unstable].max()) if any_unstable else 0.0
+            amp = modes.unstable_amplitude_m()
             step = drive.step(command[ib], command[ib + 1], t1 - t0, amp)
             s0, s1 = step.start_rpm, step.end_rpm
             log.block_start_s.append(t0)
             log.block_speed_rpm.append(s0)
             if step.change is not None:
                 log.lock_changes.append((t0, step.change))
-                log.truth_events.append(self._lock_event(step.change, t0, s0, amp, any_unstable))
-            j_hi = min(math.ceil((g0 + n) * speed_rate / fs) - 1, last_speed)
-            if j_hi >= next_speed:
-                rate = (s1 - s0) / (t1 - t0)
-                pending.extend(
-                    SpeedSample(self._stamp(j, speed_rate), s0 + rate * (j / speed_rate - t0))
-                    for j in range(next_speed, j_hi + 1)
+                log.truth_events.append(
+                    self._lock_event(step.change, t0, s0, amp, modes.any_unstable)
                 )
-                next_speed = j_hi + 1
+            speeds.add_block(g0 + n, s0, s1, t0, t1)
             # 2. the block's linear system
-            new_key = (self._block_speed(s0, s1), tractions[ib])
-            if new_key != key:
-                entry = self._entry(new_key, ahead)
-                new_basis = entry.basis
-                z = (
-                    np.zeros(new_basis.size, dtype=complex)
-                    if basis is None
-                    else new_basis.from_state(basis.to_state(z))
-                )
-                basis, key = new_basis, new_key
-                prop = entry.propagator
-                unstable = basis.eigenvalues.real > 0
-                sigma = basis.eigenvalues.real
-                sigma_max = max(float(sigma.max(initial=0.0)), 0.0)
-                any_unstable = bool(unstable.any())
-                log.dropped_modes = max(log.dropped_modes, basis.dropped)
-                amps = basis.amplitudes_m(z)
-            assert basis is not None and prop is not None
+            key = (self._block_speed(s0, s1), tractions[ib])
+            if key != modes.key:
+                modes.switch(key, self._entry(key, ahead))
+                log.dropped_modes = max(log.dropped_modes, modes.dropped)
             # 3. forces, 4. nonlinearity
-            u = forces.take(-(-n // hold), rms_cut if cutting[ib] else rms_idle)
-            decay = None
-            if beta > 0 and amps.size:
-                # the decay of a mode is at most beta a^2 max(1, e^(2 sigma T)): only the
-                # modes where that reaches the threshold need the exact rate
-                bound = beta * math.exp(2.0 * sigma_max * n * dt)
-                if bound * float(amps.max()) ** 2 >= 0.999 * NONLINEAR_MIN_RATE_1_S:
-                    idx = np.flatnonzero(bound * amps * amps >= 0.999 * NONLINEAR_MIN_RATE_1_S)
-                    rate = landau_decay_1_s(sigma[idx], amps[idx], beta, n * dt)
-                    rate[rate < NONLINEAR_MIN_RATE_1_S] = 0.0
-                    if rate.any():
-                        decay = np.zeros(amps.size)
-                        decay[idx] = rate
-            y, z = prop.advance(z, u, n, decay)
+            u = forcing.take(n, cutting[ib])
+            decay = forcing.decay(modes, n * dt)
+            y = modes.advance(u, n, decay)
             # 5. probes
             tau = tau_full[:n] if n < block else tau_full
-            w0 = rad_s_from_rpm(s0)
-            alpha = (rad_s_from_rpm(s1) - w0) / (t1 - t0)
-            if runout is not None:
-                y += runout(rotor + tau * (w0 + 0.5 * alpha * tau))
-            rotor = (rotor + (t1 - t0) * (w0 + 0.5 * alpha * (t1 - t0))) % (2 * np.pi)
-            y32 = y.astype(np.float32)
-            if noise_rms > 0:
-                noise = noise_rng.standard_normal((n_p, n), dtype=np.float32)
-                noise *= noise_rms
-                y32 += noise
-            np.clip(y32, lo, hi, out=y32)
-            if faults is not None:
-                faults.apply(y32, t0 + tau)
-            # emit
-            pos = 0
-            while pos < n:
-                k = min(frame_len - fill, n - pos)
-                frame[:, fill : fill + k] = y32[:, pos : pos + k]
-                fill += k
-                pos += k
-                if fill == frame_len:
-                    stamp = self._stamp(frame_first, fs)
-                    while pending and pending[0].stamp_ns <= stamp:
-                        yield pending.popleft()
-                    yield from frames(stamp, frame_len)
-                    frame_first += frame_len
-                    fill = 0
-            if pending:
-                horizon = self._stamp(frame_first, fs)
-                while pending and pending[0].stamp_ns <= horizon:
-                    yield pending.popleft()
+            y32 = readout.read(y, tau, s0, s1, t0, t1)
+            yield from framer.push(y32, speeds)
         log.block_start_s.append(t_end)
         log.block_speed_rpm.append(drive.speed_rpm)
-        if fill:
-            stamp = self._stamp(frame_first, fs)
-            while pending and pending[0].stamp_ns <= stamp:
-                yield pending.popleft()
-            yield from frames(stamp, fill)
-        yield from pending
+        yield from framer.flush(speeds)
 
     def _lock_event(
         self, change: str, t_s: float, speed_rpm: float, amplitude_m: float, unstable: bool
@@ -605,3 +492,219 @@ class Simulator:
             "speed_rpm": speed_rpm,
             "note": note,
         }
+
+
+class _ModalState:
+    """The modal state of the run: the current basis and propagator, the modal
+    coordinates ``z`` in it, and the growth rates of its modes (1/s)."""
+
+    def __init__(self) -> None:
+        self.key: CacheKey | None = None
+        self.basis: ModalBasis | None = None
+        self.propagator: BlockPropagator | None = None
+        self.z = np.zeros(0, dtype=complex)
+        self.sigma = np.zeros(0)  # growth rates of the basis' modes, 1/s
+        self.sigma_max = 0.0  # the largest, >= 0
+        self.unstable = np.zeros(0, dtype=bool)
+        self.any_unstable = False
+        self.dropped = 0
+
+    def amplitudes_m(self) -> FloatArray:
+        """The peak rim amplitude of every mode now (m)."""
+        return self.basis.amplitudes_m(self.z) if self.basis is not None else self.z.real
+
+    def unstable_amplitude_m(self) -> float:
+        """The largest amplitude of an unstable mode (m; 0 if none is unstable)."""
+        return float(self.amplitudes_m()[self.unstable].max()) if self.any_unstable else 0.0
+
+    def switch(self, key: CacheKey, entry: _Entry) -> None:
+        """Another linear system: the physical state carries over exactly (projected on
+        the new basis' kept modes)."""
+        new = entry.basis
+        self.z = (
+            np.zeros(new.size, dtype=complex)
+            if self.basis is None
+            else new.from_state(self.basis.to_state(self.z))
+        )
+        self.basis, self.key, self.propagator = new, key, entry.propagator
+        self.sigma = new.eigenvalues.real
+        self.unstable = self.sigma > 0
+        self.sigma_max = max(float(self.sigma.max(initial=0.0)), 0.0)
+        self.any_unstable = bool(self.unstable.any())
+        self.dropped = new.dropped
+
+    def advance(self, u: FloatArray, n: int, decay: FloatArray | None) -> FloatArray:
+        """Integrate ``n`` samples under the held forces ``u``; the probe displacements."""
+        assert self.propagator is not None
+        y, self.z = self.propagator.advance(self.z, u, n, decay)
+        return y
+
+
+class _Forcing:
+    """The forces (turbulence at fixed points, the cut during cuts) and the saturating
+    nonlinearity's extra decay per block."""
+
+    def __init__(self, cfg: SimConfig, rng: np.random.Generator) -> None:
+        self.hold = cfg.force_hold_samples
+        self.noise = HeldNoise(rng, cfg.excitation_points + 1)
+        self.rms_idle = np.full(cfg.excitation_points + 1, cfg.excitation_force_rms_n)
+        self.rms_idle[-1] = 0.0
+        self.rms_cut = self.rms_idle.copy()
+        self.rms_cut[-1] = cfg.cut_force_rms_n
+        inf = math.isinf(cfg.saturation_amplitude_m)
+        self.beta = 0.0 if inf else cfg.nonlinear_damping_1_s_m2
+
+    def take(self, n: int, cutting: bool) -> FloatArray:
+        """The held force values of a block of ``n`` samples."""
+        return self.noise.take(-(-n // self.hold), self.rms_cut if cutting else self.rms_idle)
+
+    def decay(self, modes: _ModalState, block_s: float) -> FloatArray | None:
+        """Each mode's extra decay over the block (1/s), None when all are negligible."""
+        amps = modes.amplitudes_m()
+        beta = self.beta
+        if not (beta > 0 and amps.size):
+            return None
+        # the decay of a mode is at most beta a^2 max(1, e^(2 sigma T)): only the modes
+        # where that reaches the threshold need the exact rate
+        bound = beta * math.exp(2.0 * modes.sigma_max * block_s)
+        if bound * float(amps.max()) ** 2 < 0.999 * NONLINEAR_MIN_RATE_1_S:
+            return None
+        idx = np.flatnonzero(bound * amps * amps >= 0.999 * NONLINEAR_MIN_RATE_1_S)
+        rate = landau_decay_1_s(modes.sigma[idx], amps[idx], beta, block_s)
+        rate[rate < NONLINEAR_MIN_RATE_1_S] = 0.0
+        if not rate.any():
+            return None
+        decay = np.zeros(amps.size)
+        decay[idx] = rate
+        return decay
+
+
+class _Readout:
+    """What the probes read: the displacement plus 1x runout (rotor angle integrated from
+    the achieved speed), white noise, clipping to the range, scripted faults."""
+
+    def __init__(self, sim: Simulator, rng: np.random.Generator) -> None:
+        cfg = sim.config
+        self.rng = rng
+        self.n_p = len(sim.probes)
+        self.lo, self.hi = np.float32(-cfg.probe_range_m), np.float32(cfg.probe_range_m)
+        self.noise_rms = np.float32(cfg.probe_noise_rms_m)
+        self.faults = (
+            FaultInjector(sim.probes, cfg.probe_faults, cfg.probe_range_m)
+            if cfg.probe_faults
+            else None
+        )
+        self.runout = (
+            Runout(
+                sim.probes,
+                cfg.runout_amplitude_m,
+                cfg.runout_phase_rad,
+                sim.model.geometry.outer_radius_m,
+            )
+            if cfg.runout_amplitude_m > 0
+            else None
+        )
+        self.rotor = 0.0
+
+    def read(
+        self, y: FloatArray, tau: FloatArray, s0: float, s1: float, t0: float, t1: float
+    ) -> npt.NDArray[np.float32]:
+        """The probe samples (float32, probes x samples) of a block from ``t0`` to ``t1``
+        (s), sample times ``t0 + tau``, the speed going from ``s0`` to ``s1`` (rpm)."""
+        w0 = rad_s_from_rpm(s0)
+        alpha = (rad_s_from_rpm(s1) - w0) / (t1 - t0)
+        if self.runout is not None:
+            y += self.runout(self.rotor + tau * (w0 + 0.5 * alpha * tau))
+        self.rotor = (self.rotor + (t1 - t0) * (w0 + 0.5 * alpha * (t1 - t0))) % (2 * np.pi)
+        y32 = y.astype(np.float32)
+        if self.noise_rms > 0:
+            noise = self.rng.standard_normal((self.n_p, y.shape[1]), dtype=np.float32)
+            noise *= self.noise_rms
+            y32 += noise
+        np.clip(y32, self.lo, self.hi, out=y32)
+        if self.faults is not None:
+            self.faults.apply(y32, t0 + tau)
+        return y32
+
+
+class _SpeedSamples:
+    """The speed samples (at ``speed_rate_hz``, before the run's end ``t_end`` s) of the
+    blocks integrated so far, waiting to be emitted in stamp order with the frames."""
+
+    def __init__(self, sim: Simulator, t_end: float) -> None:
+        self.sim = sim
+        self.fs = sim.config.sample_rate_hz
+        self.rate = sim.config.speed_rate_hz
+        self.next = 0
+        last = math.ceil(t_end * self.rate) - 1  # index of the last sample < t_end
+        while last >= 0 and last / self.rate >= t_end:
+            last -= 1
+        self.last = last
+        self.pending: deque[SpeedSample] = deque()
+
+    def add_block(self, end_sample: int, s0: float, s1: float, t0: float, t1: float) -> None:
+        """The samples up to the block's end (sample index ``end_sample``), the speed
+        linear from ``s0`` at ``t0`` to ``s1`` at ``t1`` (rpm, s)."""
+        j_hi = min(math.ceil(end_sample * self.rate / self.fs) - 1, self.last)
+        if j_hi >= self.next:
+            slope = (s1 - s0) / (t1 - t0)
+            self.pending.extend(
+                SpeedSample(self.sim._stamp(j, self.rate), s0 + slope * (j / self.rate - t0))
+                for j in range(self.next, j_hi + 1)
+            )
+            self.next = j_hi + 1
+
+    def until(self, stamp_ns: int) -> Iterator[SpeedSample]:
+        """The pending samples stamped at or before ``stamp_ns``."""
+        pending = self.pending
+        while pending and pending[0].stamp_ns <= stamp_ns:
+            yield pending.popleft()
+
+    def rest(self) -> Iterator[SpeedSample]:
+        yield from self.pending
+        self.pending.clear()
+
+
+class _Framer:
+    """Cuts the probe samples into frames of ``samples_per_frame`` and emits each with the
+    speed samples due before it."""
+
+    def __init__(self, sim: Simulator) -> None:
+        self.sim = sim
+        self.fs = sim.config.sample_rate_hz
+        self.frame_len = sim.config.samples_per_frame
+        self.frame = np.empty((len(sim.probes), self.frame_len), dtype=np.float32)
+        self.fill = 0
+        self.first = 0  # sample index of the frame's first sample
+
+    def _frames(self, stamp: int, length: int) -> list[ProbeFrameData]:
+        fs, frame = self.fs, self.frame
+        return [
+            ProbeFrameData(p.probe_id, stamp, fs, p.radius_m, p.angle_rad, frame[i, :length].copy())
+            for i, p in enumerate(self.sim.probes)
+        ]
+
+    def push(self, y32: npt.NDArray[np.float32], speeds: _SpeedSamples) -> Iterator[SimEvent]:
+        """A block's samples: every frame it completes, after the speed samples due."""
+        n, pos, frame_len = y32.shape[1], 0, self.frame_len
+        while pos < n:
+            k = min(frame_len - self.fill, n - pos)
+            self.frame[:, self.fill : self.fill + k] = y32[:, pos : pos + k]
+            self.fill += k
+            pos += k
+            if self.fill == frame_len:
+                stamp = self.sim._stamp(self.first, self.fs)
+                yield from speeds.until(stamp)
+                yield from self._frames(stamp, frame_len)
+                self.first += frame_len
+                self.fill = 0
+        if speeds.pending:
+            yield from speeds.until(self.sim._stamp(self.first, self.fs))
+
+    def flush(self, speeds: _SpeedSamples) -> Iterator[SimEvent]:
+        """The last, partial frame and the remaining speed samples."""
+        if self.fill:
+            stamp = self.sim._stamp(self.first, self.fs)
+            yield from speeds.until(stamp)
+            yield from self._frames(stamp, self.fill)
+        yield from speeds.rest()
