@@ -22,7 +22,8 @@
   <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-aiohttp</exec_depend>
-  <!-- mcap is on PyPI only (pip install mcap) -->
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- mcap and rosbags are on PyPI only (pip install mcap rosbags) -->
 
   <test_depend>python3-pytest</test_depend>
 

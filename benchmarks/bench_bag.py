@@ -1,9 +1,11 @@
 """Bag write / read+decode throughput.
 
 A bag of ``--seconds`` (default 60) of a saw: 4 probes at 20 kHz in frames of 1000 samples
-(80 ProbeFrames/s) + the spindle speed at 50 Hz. Times BagWriter.write (our CDR encoder +
+(80 ProbeFrames/s) + the spindle speed at 50 Hz. Times BagWriter.write (the CDR encoder +
 zstd chunks), the full read + decode (read_messages), the raw read, and the samples to
-numpy float64 as the replay does; prints MB/s, messages/s and x real time.
+numpy float64 as the replay does; prints MB/s, messages/s and x real time. Then the CDR
+codec alone (``schemas.codec(type).decode`` / ``.encode``, no file): ProbeFrames of 1000
+and of 10 samples and SpindleSpeed, messages/s, best of 5 runs.
 
     .venv/bin/python benchmarks/bench_bag.py [--seconds 60] [--compression zstd|lz4|none]
 """
@@ -85,6 +87,50 @@ def write_bag(path: Path, seconds: float, compression: str) -> tuple[float, int]
     return elapsed, n
 
 
+def codec_rates(n: int = 4000, repeats: int = 5) -> list[tuple[str, float, float]]:
+    """(message, decode msg/s, encode msg/s) of the CDR codec alone, best of ``repeats``."""
+    from disk_flutter_ros.bag.schemas import codec
+
+    cases = [
+        (
+            f"ProbeFrame[{k}]",
+            PROBE[1],
+            {
+                "header": {"stamp": stamp(1_700_000_000 * NS), "frame_id": ""},
+                "probe_id": "p0",
+                "sample_rate_hz": RATE_HZ,
+                "radius_m": 0.27,
+                "angle_rad": 0.0,
+                "samples_m": np.linspace(0.0, 1e-5, k, dtype=np.float32),
+            },
+        )
+        for k in (FRAME, 10)
+    ]
+    cases.append(
+        (
+            "SpindleSpeed",
+            SPEED[1],
+            {"header": {"stamp": stamp(1_700_000_000 * NS)}, "saw_id": "saw1", "speed_rpm": 3e3},
+        )
+    )
+    out = []
+    for name, type_name, msg in cases:
+        c = codec(type_name)
+        data = c.encode(msg)
+        best_dec = best_enc = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                c.decode(data)
+            best_dec = min(best_dec, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            for _ in range(n):
+                c.encode(msg)
+            best_enc = min(best_enc, time.perf_counter() - t0)
+        out.append((name, n / best_dec, n / best_enc))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -127,6 +173,9 @@ def main() -> None:
         )
     print(f"  summary      {t_sum * 1e3:7.2f} ms (from the statistics record)")
     print(f"  decoded {samples} samples ({samples / RATE_HZ / len(PROBES):.1f} s per probe)")
+    print("codec alone (no file), best of 5:")
+    for name, dec, enc in codec_rates():
+        print(f"  {name:16s} decode {dec:9.0f} msg/s  encode {enc:9.0f} msg/s")
 
 
 if __name__ == "__main__":

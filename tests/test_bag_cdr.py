@@ -1,4 +1,5 @@
-"""The pure-Python CDR codec against rclpy's serializer (the reference: what is on the wire).
+"""The CDR codec (rosbags' serializers behind bag/cdr.py's input checks) against rclpy's
+serializer (the reference: what is on the wire).
 
 For every installed message type with a Python class (the project's 5, DiagnosticArray,
 Float64, Clock, and ~150 standard ones), random messages are serialized both ways: the
@@ -23,11 +24,14 @@ os.environ.setdefault(
 )
 
 from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.interfaces import Nodetype
 
 from disk_flutter_ros.bag import schemas
-from disk_flutter_ros.bag.cdr import Message
+from disk_flutter_ros.bag.cdr import Codec
 from disk_flutter_ros.bag.errors import SerializationError, UnknownSchemaError
-from disk_flutter_ros.bag.msgdef import FieldType
+from disk_flutter_ros.bag.msgdef import parse_definition
+
+from cdr_support import padding_mask, plain
 
 SHARE = Path(sys.prefix) / "share"
 NAMED = (
@@ -73,52 +77,59 @@ def importable_types() -> list[str]:
 
 
 # -- random messages in "decoded" form (what our decoder returns, as plain data) -----------
-def rand_scalar(rng, t: FieldType):
-    if t.is_message:
-        return rand_msg(rng, t.base)
-    if t.base == "string":
-        if t.string_bound is not None:
-            return "b" * int(rng.integers(0, t.string_bound + 1))
+def fields_of(type_name: str) -> list:
+    """[(name, rosbags field descriptor)] of an installed type."""
+    return schemas.parsed(type_name).types[type_name][1]
+
+
+def rand_base(rng, base: str, string_bound: int):
+    if base == "string":
+        if string_bound:
+            return "b" * int(rng.integers(0, string_bound + 1))
         return WORDS[int(rng.integers(len(WORDS)))]
-    if t.base == "bool":
+    if base == "bool":
         return bool(rng.integers(2))
-    if t.base == "float32":
+    if base == "float32":
         return float(np.float32(rng.normal() * 10.0 ** rng.integers(-6, 6)))
-    if t.base == "float64":
+    if base == "float64":
         return float(rng.normal() * 10.0 ** rng.integers(-12, 12))
-    lo, hi = _INT_RANGE[t.base]
+    lo, hi = _INT_RANGE[base]
     pick = int(rng.integers(4))
     return (lo, hi, 0, int(rng.integers(lo // 2, hi // 2 + 1)) if hi < 2**62 else 12345)[pick]
 
 
-def rand_field(rng, t: FieldType):
-    if t.array is None:
-        return rand_scalar(rng, t)
-    elem = FieldType(t.base, None, None, t.string_bound)
-    if t.array >= 0:
-        n = t.array
+def rand_field(rng, desc):
+    kind, arg = desc
+    if kind == Nodetype.NAME:
+        return rand_msg(rng, arg)
+    if kind == Nodetype.BASE:
+        return rand_base(rng, *arg)
+    inner, size = arg
+    if kind == Nodetype.ARRAY:
+        n = size
     else:
-        n = int(rng.integers(0, 6 if t.bound is None else t.bound + 1))
-    return [rand_scalar(rng, elem) for _ in range(n)]
+        n = int(rng.integers(0, 6 if not size else size + 1))
+    return [rand_field(rng, inner) for _ in range(n)]
 
 
 def rand_msg(rng, type_name: str) -> dict:
-    spec = schemas.specs(type_name)[type_name]
-    return {f.name: rand_field(rng, f.type) for f in spec.fields}
+    return {name: rand_field(rng, desc) for name, desc in fields_of(type_name)}
 
 
 def to_rclpy(type_name: str, d: dict):
     """Build the rclpy message of a plain dict (byte fields as one-byte bytes)."""
-    spec = schemas.specs(type_name)[type_name]
     msg = python_class(type_name)()
-    for f in spec.fields:
-        v = d[f.name]
-        t = f.type
-        if t.is_message:
-            v = to_rclpy(t.base, v) if t.array is None else [to_rclpy(t.base, x) for x in v]
-        elif t.base == "byte":
-            v = bytes([v]) if t.array is None else [bytes([x]) for x in v]
-        setattr(msg, f.name, v)
+    for name, (kind, arg) in fields_of(type_name):
+        v = d[name]
+        if kind == Nodetype.NAME:
+            v = to_rclpy(arg, v)
+        elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE) and arg[0][0] == Nodetype.NAME:
+            v = [to_rclpy(arg[0][1], x) for x in v]
+        elif kind == Nodetype.BASE and arg[0] == "byte":
+            v = bytes([v])
+        elif kind != Nodetype.BASE and arg[0] == (Nodetype.BASE, ("byte", 0)):
+            v = [bytes([x]) for x in v]
+        setattr(msg, name, v)
     return msg
 
 
@@ -155,18 +166,18 @@ def test_cdr_equals_rclpy_serialization(type_name):
     theirs = serialize_message(default)
     ours = codec.encode(default)
     exact = type_name in NAMED
-    assert masked_equal(ours, theirs, codec.padding_mask(default), exact), type_name
+    assert masked_equal(ours, theirs, padding_mask(codec, default), exact), type_name
     for d in samples:
         ref = to_rclpy(type_name, d)
         theirs = serialize_message(ref)
         ours = codec.encode(d)
-        assert masked_equal(ours, theirs, codec.padding_mask(d), exact), (type_name, d)
+        assert masked_equal(ours, theirs, padding_mask(codec, d), exact), (type_name, d)
         # encoding the rclpy object gives the same bytes as encoding the dict
         assert codec.encode(ref) == ours
         # our decoder reads rclpy's bytes, field by field
         back = codec.decode(theirs)
-        assert isinstance(back, Message) and back._type == type_name
-        assert back.to_dict() == d
+        assert back.__msgtype__ == type_name
+        assert plain(back) == d
         # rclpy reads ours
         assert deserialize_message(ours, cls) == ref
         # and a decoded message re-encodes to the same bytes
@@ -182,17 +193,16 @@ def test_named_types_field_by_field(type_name):
         d = rand_msg(rng, type_name)
         ref = to_rclpy(type_name, d)
         msg = codec.decode(serialize_message(ref))
-        spec = schemas.specs(type_name)[type_name]
-        for f in spec.fields:
-            got, want = getattr(msg, f.name), getattr(ref, f.name)
-            if f.type.is_message:
-                assert codec_eq(got, want), (type_name, f.name)
-            elif f.type.array is not None:
+        for name, (kind, arg) in fields_of(type_name):
+            got, want = getattr(msg, name), getattr(ref, name)
+            if kind == Nodetype.NAME or (kind != Nodetype.BASE and arg[0][0] == Nodetype.NAME):
+                assert codec_eq(got, want), (type_name, name)
+            elif kind != Nodetype.BASE:
                 np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
-            elif f.type.base == "byte":
+            elif arg[0] == "byte":
                 assert bytes([got]) == want
             else:
-                assert got == want, (type_name, f.name)
+                assert got == want, (type_name, name)
 
 
 def codec_eq(ours, ref) -> bool:
@@ -279,20 +289,39 @@ def test_decode_errors():
     for cut in (2, 10, 30, len(good) - 3):
         with pytest.raises(SerializationError, match="ProbeFrame"):
             c.decode(good[:cut])
-    with pytest.raises(SerializationError, match="big-endian"):
-        c.decode(b"\x00\x00\x00\x00" + good[4:])
+    with pytest.raises(SerializationError, match="encapsulation 0003 is not supported"):
+        c.decode(b"\x00\x03\x00\x00" + good[4:])  # PL_CDR_LE
     bad_len = bytearray(good)
     bad_len[-44:-40] = (10**6).to_bytes(4, "little")  # the samples count
-    with pytest.raises(SerializationError):
+    with pytest.raises(SerializationError, match="1000000"):
         c.decode(bytes(bad_len))
+    bad_string = bytearray(good)
+    bad_string[12:16] = (2**32 - 1).to_bytes(4, "little")  # the frame_id length
+    with pytest.raises(SerializationError, match="4294967295"):
+        c.decode(bytes(bad_string))
+
+
+def test_big_endian_cdr_is_read():
+    c = schemas.codec("disk_flutter_msgs/msg/ProbeFrame")
+    msg = {"probe_id": "p0", "radius_m": 0.25, "samples_m": np.arange(5, dtype=np.float32)}
+    big = bytes(c.typestore.serialize_cdr(c.to_message(msg), c.type_name, little_endian=False))
+    assert big[:2] == b"\x00\x00" and big != c.encode(msg)
+    back = c.decode(big)
+    assert back.probe_id == "p0" and back.radius_m == 0.25
+    assert back.samples_m.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+
+
+def test_a_size_estimate_tail_is_ignored():
+    """rclpy's serialize_message may leave a few bytes after the data (Fast DDS sizes the
+    buffer by an estimate); they are not part of the message."""
+    c = schemas.codec("disk_flutter_msgs/msg/Spectrum")
+    data = c.encode({"probe_id": "p", "freq_hz": [1.0], "amplitude_m": [2.0]})
+    back = c.decode(data + bytes(8))
+    assert back.freq_hz.tolist() == [1.0] and back.amplitude_m.tolist() == [2.0]
 
 
 def test_bounded_types_are_enforced():
-    from disk_flutter_ros.bag.cdr import Codec
-    from disk_flutter_ros.bag.msgdef import parse_msg
-
-    spec = parse_msg("t/msg/B", "string<=3 s\nint32[<=2] v\nfloat32[2] f\n")
-    c = Codec("t/msg/B", {"t/msg/B": spec})
+    c = Codec(parse_definition("t/msg/B", "string<=3 s\nint32[<=2] v\nfloat32[2] f\n"))
     ok = c.decode(c.encode({"s": "abc", "v": [1, 2], "f": [1.0, 2.0]}))
     assert ok.s == "abc" and ok.v.tolist() == [1, 2] and ok.f.tolist() == [1.0, 2.0]
     with pytest.raises(SerializationError, match="bound 3"):
@@ -301,21 +330,31 @@ def test_bounded_types_are_enforced():
         c.encode({"v": [1, 2, 3]})
     with pytest.raises(SerializationError, match="fixed array of 2"):
         c.encode({"f": [1.0]})
+    # a missing fixed array takes its default (zeros), as in rclpy
+    assert c.decode(c.encode({})).f.tolist() == [0.0, 0.0]
+
+
+def test_msg_default_values_are_used_and_checked():
+    c = schemas.codec("geometry_msgs/msg/Quaternion")
+    assert c.decode(c.encode({})).w == 1.0  # float64 w 1
+    # rosbags parses any text after a field as its default: it is checked when it is used
+    bad = Codec(parse_definition("t/msg/D", "float64 a nope\nint32 b\n"))
+    assert bad.decode(bad.encode({"a": 2.0})).a == 2.0
+    with pytest.raises(SerializationError, match=r"D\.a: expected a number, got 'nope'"):
+        bad.encode({"b": 1})
 
 
 def test_empty_message_and_unknown_nested_type():
     from std_msgs.msg import Empty
 
-    from disk_flutter_ros.bag.cdr import Codec
-    from disk_flutter_ros.bag.msgdef import parse_msg
-
     c = schemas.codec("std_msgs/msg/Empty")
     assert c.encode({}) == b"\x00\x01\x00\x00\x00"
-    assert c.decode(serialize_message(Empty())).to_dict() == {}
+    assert c.encode(Empty()) == b"\x00\x01\x00\x00\x00"
+    assert plain(c.decode(serialize_message(Empty()))) == {}
     with pytest.raises(UnknownSchemaError, match="t/msg/Missing"):
-        Codec("t/msg/A", {"t/msg/A": parse_msg("t/msg/A", "Missing m\n")})
+        parse_definition("t/msg/A", "Missing m\n")
     with pytest.raises(UnknownSchemaError, match="wstring"):
-        Codec("t/msg/W", {"t/msg/W": parse_msg("t/msg/W", "wstring w\n")})
+        parse_definition("t/msg/W", "wstring w\n")
 
 
 def test_numeric_array_inputs():
@@ -334,3 +373,16 @@ def test_numeric_array_inputs():
     assert u8.encode({"data": b"\x01\x02"}) == u8.encode({"data": [1, 2]})
     with pytest.raises(SerializationError, match="integers"):
         u8.encode({"data": [1.5]})
+
+
+def test_byte_is_an_unsigned_octet():
+    """ROS 2's byte is an octet (rclpy: one-byte bytes, 0..255); rosbags alone reads it as
+    int8: the codec reads 0xff as 255, as rclpy does."""
+    from std_msgs.msg import Byte, ByteMultiArray
+
+    c = schemas.codec("std_msgs/msg/Byte")
+    assert c.decode(serialize_message(Byte(data=b"\xff"))).data == 255
+    assert c.encode({"data": 255}) == serialize_message(Byte(data=b"\xff"))[:5]
+    arr = schemas.codec("std_msgs/msg/ByteMultiArray")
+    ref = ByteMultiArray(data=[b"\x00", b"\x80", b"\xff"])
+    assert arr.decode(serialize_message(ref)).data.tolist() == [0, 128, 255]

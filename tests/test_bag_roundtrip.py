@@ -173,13 +173,10 @@ def plain(v):
     """rclpy object / dict / decoded message -> comparable plain data."""
     if hasattr(v, "get_fields_and_field_types"):
         return {k: plain(getattr(v, k)) for k in v.get_fields_and_field_types()}
-    if hasattr(v, "to_dict"):
-        return plain(v.to_dict())
-    if dataclasses.is_dataclass(v):  # rosbags messages (with the constants as fields)
-        spec = schemas.specs(v.__msgtype__)[v.__msgtype__]
-        names = {f.name for f in dataclasses.fields(v)}
-        assert names >= {f.name for f in spec.fields}
-        return {f.name: plain(getattr(v, f.name)) for f in spec.fields}
+    if dataclasses.is_dataclass(v):  # rosbags messages: ours, and rosbags' own reader's
+        names = [name for name, _desc in schemas.parsed(v.__msgtype__).types[v.__msgtype__][1]]
+        assert {f.name for f in dataclasses.fields(v)} >= set(names)
+        return {name: plain(getattr(v, name)) for name in names}
     if isinstance(v, dict):
         return {k: plain(x) for k, x in v.items()}
     if isinstance(v, bytes) and len(v) == 1:

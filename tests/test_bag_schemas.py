@@ -1,12 +1,16 @@
-"""Message definitions: .msg parsing, rosbag2 full-definition text, RIHS01 type hashes."""
+"""Message definitions: .msg parsing (rosbags behind our bounds), rosbag2 full-definition
+text, RIHS01 type hashes."""
 
 from __future__ import annotations
 
 import json
+import re
 import sys
+import time
 from pathlib import Path
 
 import pytest
+from rosbags.interfaces import Nodetype
 
 from disk_flutter_ros.bag import msgdef, schemas
 from disk_flutter_ros.bag._builtin_msgs import TEXTS
@@ -82,30 +86,35 @@ def test_each_dependency_once_for_types_that_reuse_them():
         "geometry_msgs/Twist",
         "geometry_msgs/Vector3",
     }
-    # and the split recovers every type's own text
-    parts = msgdef.split_definition("nav_msgs/msg/Odometry", text)
-    for name, body in parts.items():
-        assert body.rstrip("\n") == share_text(name).rstrip("\n"), name
+    # every block is the type's own text, and the parse holds exactly these types
+    blocks = re.split(f"^{SEP}\n", text, flags=re.MULTILINE)
+    assert blocks[0].rstrip("\n") == share_text("nav_msgs/msg/Odometry").rstrip("\n")
+    for head, block in zip(heads, blocks[1:], strict=True):
+        name = msgdef.full_name(head)
+        assert block.rstrip("\n") == (f"MSG: {head}\n" + share_text(name)).rstrip("\n"), head
+    assert set(schemas.parsed("nav_msgs/msg/Odometry").types) == {
+        "nav_msgs/msg/Odometry",
+        *(msgdef.full_name(h) for h in heads),
+    }
 
 
 @pytest.mark.parametrize("name", PROJECT_TYPES)
 def test_project_types_come_from_the_repository(name):
     full = f"disk_flutter_msgs/msg/{name}"
     assert schemas.msg_text(full) == (schemas.REPO_MSG_DIR / f"{name}.msg").read_text()
-    spec = schemas.specs(full)[full]
-    assert spec.fields[0].name == "header"
-    assert spec.fields[0].type.base == "std_msgs/msg/Header"
+    first = schemas.parsed(full).types[full][1][0]
+    assert first == ("header", (Nodetype.NAME, "std_msgs/msg/Header"))
 
 
 def test_constants_are_parsed_not_fields():
-    spec = schemas.specs("disk_flutter_msgs/msg/FlutterStatus")[
-        "disk_flutter_msgs/msg/FlutterStatus"
-    ]
-    consts = {c.name: c.value for c in spec.constants}
-    assert consts["WARN"] == 1 and consts["STATE_LOCKED_IN"] == "LOCKED_IN"
-    assert "WARN" not in [f.name for f in spec.fields]
-    safe = schemas.specs("disk_flutter_msgs/msg/SafeSpeed")["disk_flutter_msgs/msg/SafeSpeed"]
-    assert {c.name: c.value for c in safe.constants} == {"BELOW": -1, "STAY": 0, "ABOVE": 1}
+    name = "disk_flutter_msgs/msg/FlutterStatus"
+    consts, fields = schemas.parsed(name).types[name]
+    values = {c[0]: c[2] for c in consts}
+    assert values["WARN"] == 1 and values["STATE_LOCKED_IN"] == "LOCKED_IN"
+    assert "WARN" not in [f[0] for f in fields]
+    name = "disk_flutter_msgs/msg/SafeSpeed"
+    safe = schemas.parsed(name).types[name][0]
+    assert {c[0]: c[2] for c in safe} == {"BELOW": -1, "STAY": 0, "ABOVE": 1}
 
 
 def test_every_installed_type_hash_matches_ros():
@@ -176,46 +185,90 @@ def test_unknown_type_is_a_clear_error():
 @pytest.mark.parametrize(
     ("text", "where"),
     [
-        ("int32 a\nfloat64 b c d\n", None),
         ("int32 a\nfloat65x! b\n", "line 2"),
         ("int32 a\n\nint32 2bad\n", "line 3"),
         ("int32[<=] a\n", "line 1"),
         ("std_msgs/Header X=1\n", "line 1"),
-        ("float64 a nope\n", "line 1"),
+        (f"int32 x\n{SEP}\nint32 y\n", "line 2"),  # a block without 'MSG: pkg/Type'
     ],
 )
 def test_parse_errors_name_type_and_line(text, where):
-    if where is None:  # "float64 b c d": a default value "c d" that is not a number
-        where = "line 2"
     with pytest.raises(SchemaParseError) as info:
-        msgdef.parse_msg("pkg/msg/T", text)
+        msgdef.parse_definition("pkg/msg/T", text)
     assert "pkg/msg/T" in str(info.value) and where in str(info.value)
 
 
+def test_parse_error_quotes_the_line_not_the_whole_text():
+    text = "int32 a\n" * 50_000 + "int32 2bad\n"
+    with pytest.raises(SchemaParseError) as info:
+        msgdef.parse_definition("pkg/msg/T", text)
+    assert "line 50001" in str(info.value) and "'int32 2bad'" in str(info.value)
+    assert len(str(info.value)) < 300
+
+
 def test_parse_field_kinds():
-    spec = msgdef.parse_msg(
+    d = msgdef.parse_definition(
         "pkg/T",
         "# comment\nint8[3] fixed\nfloat64[] seq\nuint16[<=4] bounded\nstring<=5 name\n"
         'string greeting "hi # not a comment"  # a comment\nOther o\nbool flag true\n'
-        "int32 K = 7\n",
+        f"int32 K = 7\n{SEP}\nMSG: pkg/Other\nint32 x\n",
     )
-    f = {x.name: x for x in spec.fields}
-    assert f["fixed"].type == msgdef.FieldType("int8", 3)
-    assert f["seq"].type == msgdef.FieldType("float64", -1)
-    assert f["bounded"].type == msgdef.FieldType("uint16", -1, 4)
-    assert f["name"].type == msgdef.FieldType("string", None, None, 5)
-    assert f["greeting"].default == "hi # not a comment"
-    assert f["o"].type.base == "pkg/msg/Other"
-    assert f["flag"].default is True
-    assert spec.constants == (msgdef.Constant("K", "int32", 7),)
-    assert spec.dependencies() == ["pkg/msg/Other"]
+    assert list(d.types) == ["pkg/msg/T", "pkg/msg/Other"]
+    consts, fields = d.types["pkg/msg/T"]
+    f = dict(fields)
+    assert f["fixed"] == (Nodetype.ARRAY, ((Nodetype.BASE, ("int8", 0)), 3))
+    assert f["seq"] == (Nodetype.SEQUENCE, ((Nodetype.BASE, ("float64", 0)), 0))
+    assert f["bounded"] == (Nodetype.SEQUENCE, ((Nodetype.BASE, ("uint16", 0)), 4))
+    assert f["name"] == (Nodetype.BASE, ("string", 5))
+    assert f["o"] == (Nodetype.NAME, "pkg/msg/Other")
+    assert d.defaults["pkg/msg/T"] == {"greeting": "hi # not a comment", "flag": True}
+    assert consts == [("K", "int32", 7)]
 
 
-def test_split_definition_rejects_idl_and_missing_headers():
+def test_idl_and_windows_line_ends():
     with pytest.raises(SchemaParseError, match="IDL"):
-        msgdef.split_definition("a/msg/B", f"int32 x\n{SEP}\nIDL: a/msg/C\nmodule a {{}};\n")
-    with pytest.raises(SchemaParseError, match="MSG:"):
-        msgdef.split_definition("a/msg/B", f"int32 x\n{SEP}\nint32 y\n")
+        msgdef.parse_definition("a/msg/B", f"int32 x\n{SEP}\nIDL: a/msg/C\nmodule a {{}};\n")
+    d = msgdef.parse_definition("a/msg/B", f"int32 x\r\n{SEP}\r\nMSG: a/C\r\nint8 y\r\n")
+    assert set(d.types) == {"a/msg/B"}  # a/C is not used by a/B: left out
+
+
+# -- the bounds in front of rosbags (issue 18: schema work bounded) ----------------------
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        # rosbags' code generators write code per element of such an array
+        (f"x/N[1000000000] n\n{SEP}\nMSG: x/N\n", "T.n takes the schema past 4096 fields"),
+        ("string[5000] s\n", r"string\[5000\]"),
+        ("".join(f"int32 f{i}\n" for i in range(5000)), "T.f4096 takes the schema past"),
+        # rosbags' get_msgdef recurses into nested types
+        ("x/T again\n", "type x/msg/T contains itself"),
+        (f"x/A a\n{SEP}\nMSG: x/A\nx/B[] b\n{SEP}\nMSG: x/B\nx/A a\n", "x/msg/A contains itself"),
+        (
+            "x/T1 x\n" + "".join(f"{SEP}\nMSG: x/T{i}\nx/T{i + 1} x\n" for i in range(1, 600)),
+            "nested more than 64 levels deep",
+        ),
+        ("int32 a\n" * 200_000, "more than 1048576"),
+    ],
+)
+def test_schema_bounds(text, match):
+    t0 = time.perf_counter()
+    with pytest.raises((SchemaParseError, UnknownSchemaError), match=match):
+        msgdef.parse_definition("x/msg/T", text)
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_within_the_bounds_is_accepted():
+    chain = "x/T1 x\n" + "".join(f"{SEP}\nMSG: x/T{i}\nx/T{i + 1} x\n" for i in range(1, 63))
+    d = msgdef.parse_definition("x/msg/T", chain + f"{SEP}\nMSG: x/T63\nint32 y\n")
+    assert len(d.types) == 64
+    d = msgdef.parse_definition("x/msg/T", f"x/N[4000] n\n{SEP}\nMSG: x/N\n")
+    assert set(d.types) == {"x/msg/T", "x/msg/N"}
+
+
+def test_unused_blocks_are_not_kept():
+    junk = "".join(f"{SEP}\nMSG: x/J{i}\nint32 a\n" for i in range(2000))
+    d = msgdef.parse_definition("x/msg/T", "int32 a\n" + junk)
+    assert list(d.types) == ["x/msg/T"]
 
 
 def test_bag_package_needs_no_rclpy():
@@ -225,7 +278,7 @@ def test_bag_package_needs_no_rclpy():
 
     code = (
         "import sys, disk_flutter_ros.bag as b\n"
-        "from disk_flutter_ros.bag import reader, writer, schemas, cdr, qos\n"
+        "from disk_flutter_ros.bag import reader, writer, schemas, cdr, msgdef, qos\n"
         "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py')"
         " or m.startswith('disk_flutter_ros.ros')]\n"
         "print(bad)\n"

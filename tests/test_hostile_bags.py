@@ -105,10 +105,12 @@ def test_schema_work_is_bounded_and_named(case, tmp_path, map_file):
     errors = " | ".join(data["errors"])
     assert "/saw1/probes" in errors
     want = {
-        "billion_empty_structs": "1000000000 elements of at least 1 bytes overrun",
+        # refused before rosbags generates code for each element
+        "billion_empty_structs": "Bomb.n takes the schema past 4096 fields",
         "self_recursive": "contains itself (recursive schema)",
         "nested_600_deep": "nested more than 64 levels deep",
-        "nested_fixed_arrays": "elements of at least",
+        # within the bounds: each message is refused when its bytes run out
+        "nested_fixed_arrays": "cannot decode 404 bytes",
     }[case]
     assert want in errors, errors
     assert data["message_counts"]["/saw1/probes"] == {"present": 20, "analysed": 0}
@@ -362,7 +364,7 @@ def _custom_bag(path: Path, topics, metadata=None) -> None:
         for topic, type_name, text, msgs in topics:
             sid = w.register_schema(type_name, "ros2msg", text.encode())
             cid = w.register_channel(topic, "cdr", sid)
-            codec = Codec(type_name, parse_definition(type_name, text))
+            codec = Codec(parse_definition(type_name, text))
             for t, m in msgs:
                 w.add_message(cid, t, codec.encode(m), t)
         w.finish()

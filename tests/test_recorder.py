@@ -136,6 +136,7 @@ def _recorder_args(bag: Path, ns: str, flush: float) -> list[str]:
 def test_recorder_records_exactly_what_was_published(tmp_path):
     from disk_flutter_ros.bag import BagReader, read_raw_messages, schemas, summary
 
+    from cdr_support import padding_mask
     from rosproc import REPO, processes
 
     ns, n_speed, n_probe = "/saw_rec", 120, 160
@@ -194,7 +195,7 @@ def test_recorder_records_exactly_what_was_published(tmp_path):
     for r in read_raw_messages(bag, [speed_t, probe_t]):
         codec = schemas.codec(r.type_name)
         ours = codec.encode(codec.decode(r.data))
-        mask = codec.padding_mask(codec.decode(r.data))
+        mask = padding_mask(codec, codec.decode(r.data))
         assert len(ours) == len(r.data)
         assert all(a == b for a, b, keep in zip(ours, r.data, mask, strict=True) if keep)
     # the offered QoS of the publishers is recorded

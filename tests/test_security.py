@@ -1,4 +1,5 @@
-"""No pickle, no eval, no shell: a static check of every module of the package.
+"""No pickle, no eval, no shell, no YAML object loading: a static check of every module of the
+package.
 
 The checker walks the syntax tree (not the text), so a comment or a string that mentions
 ``eval`` does not count and an aliased import does. It is tried on offending snippets
@@ -15,7 +16,15 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "disk_flutter_ros"
 
 #: Modules that deserialise code or arbitrary objects.
-UNSAFE_MODULES = frozenset({"pickle", "cPickle", "dill", "marshal", "shelve", "yaml", "jsonpickle"})
+UNSAFE_MODULES = frozenset({"pickle", "cPickle", "dill", "marshal", "shelve", "jsonpickle"})
+#: PyYAML is used to write YAML (the rosbag2 metadata); its loaders that build arbitrary
+#: objects (and any loader at all: the package reads no YAML) are not.
+UNSAFE_YAML = frozenset(
+    {
+        *("load", "load_all", "unsafe_load", "unsafe_load_all", "full_load", "full_load_all"),
+        *("Loader", "UnsafeLoader", "FullLoader", "safe_load", "safe_load_all"),
+    }
+)
 #: Builtins that run text as code.
 UNSAFE_BUILTINS = frozenset({"eval", "exec", "compile", "__import__"})
 #: Calls that run a shell.
@@ -25,12 +34,31 @@ SHELL_CALLS = frozenset({("os", "system"), ("os", "popen"), ("subprocess", "geto
 def findings(source: str, name: str = "<snippet>") -> list[str]:
     """What in ``source`` loads objects, runs text as code or runs a shell."""
     out: list[str] = []
-    for node in ast.walk(ast.parse(source, name)):
+    tree = ast.parse(source, name)
+    yaml_names = {"yaml"} | {
+        a.asname or a.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import)
+        for a in node.names
+        if a.name == "yaml"
+    }
+    for node in ast.walk(tree):
         where = f"{name}:{getattr(node, 'lineno', '?')}"
         if isinstance(node, ast.Import):
             out += [f"{where}: import {a.name}" for a in node.names if _unsafe_module(a.name)]
         elif isinstance(node, ast.ImportFrom) and node.module and _unsafe_module(node.module):
             out.append(f"{where}: from {node.module} import ...")
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "yaml":
+            out += [
+                f"{where}: from yaml import {a.name}" for a in node.names if _yaml_loader(a.name)
+            ]
+        elif (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in yaml_names
+            and _yaml_loader(node.attr)
+        ):
+            out.append(f"{where}: yaml.{node.attr}")
         elif isinstance(node, ast.Call):
             func = node.func
             if isinstance(func, ast.Name) and func.id in UNSAFE_BUILTINS:
@@ -53,12 +81,21 @@ def _unsafe_module(name: str) -> bool:
     return name.split(".")[0] in UNSAFE_MODULES
 
 
+def _yaml_loader(name: str) -> bool:
+    return name in UNSAFE_YAML or name == "*"
+
+
 @pytest.mark.parametrize(
     "snippet",
     [
         "import pickle",
         "import pickle as p",
         "from yaml import load",
+        "from yaml import *",
+        "import yaml\nyaml.load(s)",
+        "import yaml\nyaml.unsafe_load(s)",
+        "yaml.load(s, Loader=yaml.SafeLoader)",
+        "import yaml as y\ny.full_load(s)",
         "import marshal.x",
         "eval('1')",
         "exec(code)",
@@ -83,6 +120,8 @@ def test_the_checker_finds_each_unsafe_construct(snippet):
         "subprocess.Popen(['a', 'b'], shell=False)",
         "import json\njson.loads(s)",
         "import tomllib",
+        "import yaml\nyaml.safe_dump(x)",
+        "from yaml import SafeDumper",
     ],
 )
 def test_the_checker_passes_safe_code(snippet):

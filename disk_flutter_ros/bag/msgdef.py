@@ -1,8 +1,26 @@
-"""ROS 2 ``.msg`` definitions: parse one text, or a rosbag2 concatenated definition.
+"""ROS 2 ``.msg`` definitions, parsed with rosbags, behind bounds of our own.
 
-A concatenated definition (what rosbag2 stores as an MCAP ``ros2msg`` schema) is the
-root type's .msg text followed, for each dependency, by a line of 80 ``=``, a line
-``MSG: pkg/Type`` and that type's .msg text.
+A rosbag2 concatenated definition (the MCAP ``ros2msg`` schema) is the root type's .msg text
+followed, for each dependency, by a line of 80 ``=``, a line ``MSG: pkg/Type`` and that
+type's text. :func:`parse_definition` parses it with rosbags' MSG parser into rosbags'
+``Typesdict`` ({full name: (constants, fields)}), keeps the types the root reaches, and
+checks them before anything is built from them.
+
+Why the checks: a bag's schema is file data, and rosbags builds Python code from it
+(``Typestore.register`` and the serializers of ``get_msgdef``), which it does not bound:
+
+* ``get_msgdef`` recurses into nested types: a type that contains itself never ends
+  (RecursionError), and deep nesting costs several frames a level;
+* its code generators unroll fixed arrays of strings or messages, one block of code per
+  element: ``Nothing[1000000000] n`` (8.6 KB in issue 18) asks for billions of lines;
+* every type of the text is compiled, reached by the root or not.
+
+So: the text is at most :data:`MAX_SCHEMA_CHARS`; only the types the root reaches are kept;
+the walk over them is iterative and refuses a type that contains itself, nesting deeper
+than :data:`MAX_NESTING`, more than :data:`MAX_FIELDS` fields (fixed arrays of strings or
+messages count each element), unknown types and ``wstring``. The parser itself is a flat
+PEG grammar over lines (no recursion on the input, linear time). Parse errors name the type
+and the line, not rosbags' repr of the whole text.
 
 Type names: ``pkg/msg/Type`` is the full name (as in ROS 2 topic types and MCAP schema
 names); ``pkg/Type`` is the short form used inside .msg files and after ``MSG:``.
@@ -10,255 +28,206 @@ names); ``pkg/Type`` is the short form used inside .msg files and after ``MSG:``
 
 from __future__ import annotations
 
-import ast
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
-from .errors import SchemaParseError
+from rosbags.interfaces import Nodetype
+from rosbags.typesys import TypesysError
+from rosbags.typesys.base import make_typesdict
+from rosbags.typesys.msg import MSGParser
 
-#: Primitive .msg types -> (struct code, size in bytes); strings have no fixed size.
-PRIMITIVES: dict[str, tuple[str, int]] = {
-    "bool": ("?", 1),
-    "byte": ("B", 1),
-    "char": ("B", 1),
-    "int8": ("b", 1),
-    "uint8": ("B", 1),
-    "int16": ("h", 2),
-    "uint16": ("H", 2),
-    "int32": ("i", 4),
-    "uint32": ("I", 4),
-    "int64": ("q", 8),
-    "uint64": ("Q", 8),
-    "float32": ("f", 4),
-    "float64": ("d", 8),
-}
-STRINGS = ("string", "wstring")
+from .errors import SchemaParseError, UnknownSchemaError
 
-_NAME_RE = re.compile(r"^[a-zA-Z][a-zA-Z0-9_]*$")
-_TYPE_RE = re.compile(
-    r"^(?P<base>[a-zA-Z][a-zA-Z0-9_]*(?:/[a-zA-Z][a-zA-Z0-9_]*){0,2})"
-    r"(?:<=(?P<strbound>\d+))?"
-    r"(?:\[(?P<array>(?:<=)?\d*)\])?$"
-)
+#: rosbags' parse tree: {full name: (constants, fields)}; a field is (name, descriptor).
+Typesdict = dict[str, tuple[list[Any], list[tuple[str, Any]]]]
+
 SEPARATOR = "=" * 80
-_CONST_RE = re.compile(r"^([a-zA-Z][a-zA-Z0-9_]*)\s*=(.*)$")
+#: Longest definition text taken (the largest installed ROS 2 definition is under 40 KB).
+MAX_SCHEMA_CHARS = 1 << 20
+#: Deepest nesting of message types a schema may use (ROS 2's own types nest a few levels).
+MAX_NESTING = 64
+#: Most fields the types of one schema may have together, each element of a fixed array of
+#: strings or messages counted as a field (rosbags generates code for each).
+MAX_FIELDS = 4096
+
+_TYPE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/(?:msg/)?[A-Za-z][A-Za-z0-9_]*$")
 
 
 def full_name(type_name: str) -> str:
     """``pkg/Type`` or ``pkg/msg/Type`` -> ``pkg/msg/Type``."""
-    parts = type_name.split("/")
-    if len(parts) == 2:
-        return f"{parts[0]}/msg/{parts[1]}"
-    if len(parts) == 3 and parts[1] == "msg":
-        return type_name
-    raise SchemaParseError(f"not a message type name {type_name!r} (expected pkg/msg/Type)")
-
-
-def short_name(type_name: str) -> str:
-    """``pkg/msg/Type`` or ``pkg/Type`` -> ``pkg/Type``."""
-    parts = full_name(type_name).split("/")
-    return f"{parts[0]}/{parts[2]}"
+    if not isinstance(type_name, str) or not _TYPE_NAME.match(type_name):
+        raise SchemaParseError(
+            f"not a message type name {str(type_name)[:80]!r} (expected pkg/msg/Type)"
+        )
+    pkg, *_, typ = type_name.split("/")
+    return f"{pkg}/msg/{typ}"
 
 
 @dataclass(frozen=True)
-class FieldType:
-    """Type of a field: ``base`` is a primitive name, ``string``/``wstring`` or a full
-    message name ``pkg/msg/Type``.
+class Definition:
+    """A parsed and checked definition: ``types`` holds the root (first) and every type it
+    reaches; ``defaults`` the .msg default values, {type: {field: value}}."""
 
-    ``array``: None (scalar), -1 (unbounded sequence ``T[]``), N >= 0 (fixed ``T[N]``);
-    ``bound``: upper bound of a bounded sequence ``T[<=N]`` (then array == -1);
-    ``string_bound``: N of ``string<=N``.
-    """
-
-    base: str
-    array: int | None = None
-    bound: int | None = None
-    string_bound: int | None = None
-
-    @property
-    def is_primitive(self) -> bool:
-        return self.base in PRIMITIVES
-
-    @property
-    def is_string(self) -> bool:
-        return self.base in STRINGS
-
-    @property
-    def is_message(self) -> bool:
-        return not (self.is_primitive or self.is_string)
+    root: str
+    types: Typesdict
+    defaults: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class Field:
-    name: str
-    type: FieldType
-    default: object = None  # parsed default value, or None
-
-
-@dataclass(frozen=True)
-class Constant:
-    name: str
-    type: str
-    value: object
-
-
-@dataclass(frozen=True)
-class MsgSpec:
-    """One parsed message type."""
-
-    name: str  # full name pkg/msg/Type
-    fields: tuple[Field, ...]
-    constants: tuple[Constant, ...] = ()
-    text: str = field(default="", repr=False, compare=False)
-
-    @property
-    def package(self) -> str:
-        return self.name.split("/")[0]
-
-    def dependencies(self) -> list[str]:
-        """Full names of the message types the fields use (each once, in field order)."""
-        seen: list[str] = []
-        for f in self.fields:
-            if f.type.is_message and f.type.base not in seen:
-                seen.append(f.type.base)
-        return seen
-
-
-def _strip_comment(line: str) -> str:
-    """Drop a ``#`` comment, but not a ``#`` inside a quoted string value."""
-    quote: str | None = None
-    for i, ch in enumerate(line):
-        if quote:
-            if ch == quote:
-                quote = None
-        elif ch in "\"'":
-            quote = ch
-        elif ch == "#":
-            return line[:i]
-    return line
-
-
-def _parse_type(token: str, package: str, where: str) -> FieldType:
-    m = _TYPE_RE.match(token)
-    if m is None:
-        raise SchemaParseError(f"{where}: cannot parse the type {token!r}")
-    base = m.group("base")
-    strbound = m.group("strbound")
-    if strbound is not None and base not in STRINGS:
-        raise SchemaParseError(f"{where}: only strings take a bound (<=N), not {token!r}")
-    if base not in PRIMITIVES and base not in STRINGS:
-        parts = base.split("/")
-        if len(parts) == 1:
-            base = f"{package}/msg/{parts[0]}"
-        elif len(parts) == 2:
-            base = f"{parts[0]}/msg/{parts[1]}"
-        elif parts[1] != "msg":
-            raise SchemaParseError(f"{where}: {token!r} is not a message type")
-    array: int | None = None
-    bound: int | None = None
-    arr = m.group("array")
-    if arr is not None:
-        if arr == "":
-            array = -1
-        elif arr.startswith("<="):
-            if arr == "<=":
-                raise SchemaParseError(f"{where}: bounded array without a bound in {token!r}")
-            array, bound = -1, int(arr[2:])
-        else:
-            array = int(arr)
-    return FieldType(base, array, bound, None if strbound is None else int(strbound))
-
-
-def _parse_value(ftype: FieldType, text: str, where: str) -> object:
-    """A constant or default value literal of a field type."""
-    text = text.strip()
+def parse_definition(root_type: str, text: str) -> Definition:
+    """Parse a rosbag2 concatenated ``ros2msg`` definition of ``root_type`` (module doc)."""
+    root = full_name(root_type)
+    if len(text) > MAX_SCHEMA_CHARS:
+        raise SchemaParseError(
+            f"{root}: definition of {len(text)} characters, more than {MAX_SCHEMA_CHARS}"
+        )
+    text = text.replace("\r\n", "\n")
+    if re.search(r"^IDL: ", text, re.MULTILINE):
+        raise SchemaParseError(f"{root}: holds an IDL definition; only .msg is supported")
+    head = f"MSG: {root}\n"
     try:
-        if ftype.array is not None:
-            items = ast.literal_eval(text)
-            if not isinstance(items, list | tuple):
-                raise ValueError(text)
-            scalar = FieldType(ftype.base)
-            return [
-                _parse_value(scalar, repr(x) if not isinstance(x, str) else x, where) for x in items
-            ]
-        if ftype.is_string:
-            if len(text) >= 2 and text[0] == text[-1] and text[0] in "\"'":
-                return ast.literal_eval(text)
-            return text
-        if ftype.base == "bool":
-            low = text.lower()
-            if low in ("true", "1"):
-                return True
-            if low in ("false", "0"):
-                return False
-            raise ValueError(text)
-        if ftype.base in ("float32", "float64"):
-            return float(text)
-        if ftype.is_primitive:
-            return int(text, 0)
-    except (ValueError, SyntaxError) as exc:
-        raise SchemaParseError(f"{where}: bad value {text!r} for {ftype.base}") from exc
-    raise SchemaParseError(f"{where}: a {ftype.base} field cannot have a value")
+        msgs = MSGParser(head + text).specification()
+    except TypesysError as exc:
+        raise _parse_error(root, text, len(head), exc) from None
+    types = make_typesdict(msgs)
+    reachable = _check_graph(root, types)
+    return Definition(
+        root,
+        {name: types[name] for name in reachable},
+        {
+            m.name: {f.name: f.value for f in m.fields if f.value is not None}
+            for m in msgs
+            if m.name in reachable and any(f.value is not None for f in m.fields)
+        },
+    )
 
 
-def parse_msg(type_name: str, text: str) -> MsgSpec:
-    """Parse one .msg text of type ``type_name`` (``pkg/Type`` or ``pkg/msg/Type``)."""
-    name = full_name(type_name)
-    package = name.split("/")[0]
-    fields: list[Field] = []
-    constants: list[Constant] = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = _strip_comment(raw).strip()
-        if not line:
+def _parse_error(root: str, text: str, head: int, exc: TypesysError) -> SchemaParseError:
+    """The line rosbags stopped at. Its message is 'Could not parse:', the repr of the whole
+    text, then the offset; the text itself is not repeated here (it can be megabytes)."""
+    parts = str(exc).split("\n")
+    try:
+        at = max(int(parts[2]) - head, 0)
+    except (IndexError, ValueError):
+        return SchemaParseError(f"{root}: cannot parse the definition")
+    line = text.count("\n", 0, at) + 1
+    start = text.rfind("\n", 0, at) + 1
+    end = text.find("\n", at)
+    bad = text[start : end if end >= 0 else len(text)]
+    owner = root
+    for m in re.finditer(r"^MSG: (\S+)$", text[:start], re.MULTILINE):
+        owner = m.group(1)
+    return SchemaParseError(
+        f"{root}: cannot parse line {line} of the definition (in {owner}): {bad[:120]!r}"
+    )
+
+
+def nested(desc: Any, *, scalar: bool = False) -> str | None:
+    """The message type a field descriptor refers to: a field of that type, or (unless
+    ``scalar``) an array or sequence of it."""
+    if desc[0] == Nodetype.NAME:
+        return str(desc[1])
+    if scalar:
+        return None
+    if desc[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE) and desc[1][0][0] == Nodetype.NAME:
+        return str(desc[1][0][1])
+    return None
+
+
+def _cost(desc: Any) -> int:
+    """Fields' worth of generated code: a fixed array of strings or messages, its length."""
+    if desc[0] == Nodetype.ARRAY:
+        inner, size = desc[1]
+        if inner[0] == Nodetype.NAME or inner[1][0] == "string":
+            return max(int(size), 1)
+    return 1
+
+
+def _check_graph(root: str, types: Typesdict) -> list[str]:
+    """The types ``root`` reaches (depth first), refusing what cannot be built or decoded in
+    bounded work (module doc). Iterative: no recursion on file data."""
+    order: list[str] = []
+    done: set[str] = set()
+    on_path: list[str] = []
+    budget = 0
+    stack: list[tuple[str, bool]] = [(root, False)]
+    while stack:
+        name, leaving = stack.pop()
+        if leaving:
+            on_path.pop()
+            done.add(name)
             continue
-        where = f"{name} line {lineno}"
-        parts = line.split(None, 1)
-        if len(parts) != 2:
-            raise SchemaParseError(f"{where}: expected 'type name', got {raw.strip()!r}")
-        type_token, rest = parts
-        ftype = _parse_type(type_token, package, where)
-        const = _CONST_RE.match(rest)
-        if const is not None:
-            if ftype.array is not None or ftype.is_message:
-                raise SchemaParseError(f"{where}: a constant must be a primitive or a string")
-            value = _parse_value(ftype, const.group(2), where)
-            constants.append(Constant(const.group(1), ftype.base, value))
+        if name in done:
             continue
-        fparts = rest.split(None, 1)
-        fname = fparts[0]
-        if not _NAME_RE.match(fname):
-            raise SchemaParseError(f"{where}: bad field name {fname!r}")
-        default = _parse_value(ftype, fparts[1], where) if len(fparts) == 2 else None
-        fields.append(Field(fname, ftype, default))
-    return MsgSpec(name, tuple(fields), tuple(constants), text)
+        if name in on_path:
+            raise SchemaParseError(f"{root}: type {name} contains itself (recursive schema)")
+        if len(on_path) >= MAX_NESTING:
+            raise SchemaParseError(f"{root}: types nested more than {MAX_NESTING} levels deep")
+        if name not in types:
+            owner = on_path[-1] if on_path else root
+            raise UnknownSchemaError(f"no definition of {name} (needed by {owner})")
+        on_path.append(name)
+        order.append(name)
+        stack.append((name, True))
+        short = name.rsplit("/", 1)[-1]
+        for fname, desc in types[name][1]:
+            budget += _cost(desc)
+            if budget > MAX_FIELDS:
+                raise SchemaParseError(
+                    f"{root}: {short}.{fname} takes the schema past {MAX_FIELDS} fields "
+                    f"(fixed arrays of strings or messages count each element: "
+                    f"{_describe(desc)})"
+                )
+            dep = nested(desc)
+            if dep is None:
+                continue
+            if dep.rsplit("/", 1)[-1] == "wstring":
+                raise UnknownSchemaError(f"{root}: {short}.{fname}: wstring is not supported")
+            if dep in on_path:
+                raise SchemaParseError(f"{root}: type {dep} contains itself (recursive schema)")
+            if dep not in done:
+                stack.append((dep, False))
+    return order
 
 
-def split_definition(root_type: str, full_text: str) -> dict[str, str]:
-    """Split a rosbag2 concatenated ``ros2msg`` definition into {full name: .msg text}.
-
-    Blocks are separated by lines of ``=`` (80 in rosbag2; at least 3 accepted); every block
-    after the first starts with ``MSG: pkg/Type``.
-    """
-    blocks = re.split(r"^={3,}[ \t]*\r?$\n?", full_text, flags=re.MULTILINE)
-    out: dict[str, str] = {full_name(root_type): blocks[0]}
-    for i, block in enumerate(blocks[1:], start=1):
-        body = block.lstrip("\r\n")
-        head, _, rest = body.partition("\n")
-        head = head.strip()
-        if head.startswith("IDL:"):
-            raise SchemaParseError(
-                f"{root_type}: block {i} is an IDL definition ({head}); only .msg is supported"
-            )
-        if not head.startswith("MSG:"):
-            raise SchemaParseError(
-                f"{root_type}: block {i} of the definition does not start with 'MSG: pkg/Type'"
-            )
-        out[full_name(head[4:].strip())] = rest
-    return out
+def _describe(desc: Any) -> str:
+    if desc[0] == Nodetype.ARRAY:
+        inner, size = desc[1]
+        elem = inner[1] if inner[0] == Nodetype.NAME else inner[1][0]
+        return f"{elem}[{size}]"
+    return "a field"
 
 
-def parse_definition(root_type: str, full_text: str) -> dict[str, MsgSpec]:
-    """Parse a concatenated definition into {full name: MsgSpec} (root type included)."""
+def retype(types: Typesdict, renames: Mapping[str, str]) -> Typesdict:
+    """``types`` with primitive type names replaced (e.g. ``byte`` -> ``uint8``), in scalar
+    fields, arrays and sequences; constants too."""
+
+    def base(desc: Any) -> Any:
+        if desc[0] == Nodetype.BASE and desc[1][0] in renames:
+            return (desc[0], (renames[desc[1][0]], desc[1][1]))
+        if desc[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            return (desc[0], (base(desc[1][0]), desc[1][1]))
+        return desc
+
     return {
-        name: parse_msg(name, text) for name, text in split_definition(root_type, full_text).items()
+        name: (
+            [(c[0], renames.get(c[1], c[1]), c[2]) for c in consts],
+            [(fname, base(desc)) for fname, desc in fields],
+        )
+        for name, (consts, fields) in types.items()
     }
+
+
+__all__ = [
+    "MAX_FIELDS",
+    "MAX_NESTING",
+    "MAX_SCHEMA_CHARS",
+    "SEPARATOR",
+    "Definition",
+    "Typesdict",
+    "full_name",
+    "nested",
+    "parse_definition",
+    "retype",
+]

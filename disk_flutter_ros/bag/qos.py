@@ -17,6 +17,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import yaml
+
 from ..vocabulary import (
     CLOCK_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -27,7 +29,6 @@ from ..vocabulary import (
     SPEED_TOPIC,
     STATUS_TOPIC,
 )
-from . import _yaml
 
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
@@ -136,7 +137,28 @@ def for_topic(topic: str) -> QosDict:
     return profile(*TABLE[offered_name(topic)])
 
 
+class _Dumper(yaml.SafeDumper):
+    """PyYAML's safe dumper (no object tags) that writes a map met twice twice, not as an
+    anchor and an alias (as yaml-cpp's YAML::Dump does)."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def yaml_text(value: Any) -> str:
+    """YAML of plain data (maps, sequences, str, int, float, bool, None) in block style as
+    rosbag2 writes it, one scalar a line."""
+    return yaml.dump(
+        value,
+        Dumper=_Dumper,
+        sort_keys=False,
+        default_flow_style=False,
+        allow_unicode=True,
+        width=1 << 30,
+    )
+
+
 def to_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
-    """The ``offered_qos_profiles`` channel-metadata string (YAML::Dump of the sequence);
-    empty string for no profiles."""
-    return _yaml.dump(list(profiles)) if profiles else ""
+    """The ``offered_qos_profiles`` channel-metadata string (a YAML sequence); empty string
+    for no profiles."""
+    return yaml_text([dict(p) for p in profiles]) if profiles else ""

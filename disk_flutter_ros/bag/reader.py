@@ -2,9 +2,10 @@
 
 * :func:`read_messages` / :meth:`BagReader.messages`: ``BagMessage(topic, type_name,
   log_time_ns, message)`` in file order (= write order; a recorder writes in receive order),
-  decoded with the bag's own schemas (cdr.py: numeric arrays become numpy arrays without a
-  per-element loop). Filters: ``topics`` (absolute names), ``start_ns <= log_time < end_ns``
-  (chunks wholly outside the window are not even decompressed).
+  decoded with the bag's own schemas (msgdef.py, cdr.py: rosbags' codecs; numeric arrays
+  become numpy arrays without a per-element loop). Filters: ``topics`` (absolute names),
+  ``start_ns <= log_time < end_ns`` (chunks wholly outside the window are not even
+  decompressed).
 * :meth:`BagReader.raw_messages`: the CDR bytes and publish time instead of a decoded object.
 * :func:`read_metadata`: ``{record name: {key: value}}`` (last record of a name wins).
 * :func:`summary`: message counts per topic, time range, completeness, damages.
@@ -784,8 +785,7 @@ class BagReader:
             codec = self._codecs.get(key)
             if codec is None:
                 try:
-                    specs = parse_definition(schema.name, schema.data.decode("utf-8"))
-                    codec = Codec(schema.name, specs)
+                    codec = Codec(parse_definition(schema.name, schema.data.decode("utf-8")))
                 except (SchemaParseError, UnknownSchemaError, UnicodeDecodeError) as exc:
                     reason = exc.reason if isinstance(exc, BagError) else str(exc)
                     raise UnknownSchemaError(

@@ -12,24 +12,24 @@ Where a type's .msg text comes from (first hit wins, no ament index at run time)
 :func:`definition` builds the text rosbag2 stores as the MCAP ``ros2msg`` schema: the
 type's .msg text, then for each dependency (depth first, each once, in the sorted order
 rosbag2 uses) a newline, a line of 80 ``=``, ``MSG: pkg/Type`` and its .msg text.
-:func:`type_hash` is the ROS 2 type-description hash (RIHS01) that rosbag2 records as
-``topic_type_hash``.
+:func:`parsed` is its parse (rosbags' MSG parser behind msgdef.py's bounds), :func:`codec`
+the CDR codec (cdr.py), :func:`type_hash` the ROS 2 type-description hash (RIHS01, by
+rosbags) that rosbag2 records as ``topic_type_hash``.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import re
 import sys
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+
+from rosbags.typesys.store import Typestore
 
 from ._builtin_msgs import TEXTS as _FALLBACK
 from .cdr import Codec
 from .errors import UnknownSchemaError
-from .msgdef import SEPARATOR, MsgSpec, full_name, parse_definition
+from .msgdef import SEPARATOR, Definition, full_name, parse_definition, retype
 
 PROJECT_PACKAGE = "disk_flutter_msgs"
 #: The project's .msg files, shipped as package data (a link to msg_schemas/msg in a checkout).
@@ -57,7 +57,7 @@ def add_search_dir(package: str, directory: str | Path) -> None:
 def _clear_caches() -> None:
     msg_text.cache_clear()
     definition.cache_clear()
-    specs.cache_clear()
+    parsed.cache_clear()
     codec.cache_clear()
     type_hash.cache_clear()
 
@@ -117,8 +117,8 @@ def definition(type_name: str) -> str:
 
 
 @lru_cache(maxsize=256)
-def specs(type_name: str) -> dict[str, MsgSpec]:
-    """{full name: MsgSpec} of a type and every type it uses (parsed from definition())."""
+def parsed(type_name: str) -> Definition:
+    """The checked parse (msgdef.py) of a type's definition() and every type it uses."""
     name = full_name(type_name)
     return parse_definition(name, definition(name))
 
@@ -126,93 +126,18 @@ def specs(type_name: str) -> dict[str, MsgSpec]:
 @lru_cache(maxsize=256)
 def codec(type_name: str) -> Codec:
     """The CDR codec of a type whose .msg files are found (see the module docstring)."""
-    name = full_name(type_name)
-    return Codec(name, specs(name))
-
-
-# -- RIHS01 type hash ----------------------------------------------------------------------
-_TYPE_IDS = {
-    "int8": 2,
-    "uint8": 3,
-    "int16": 4,
-    "uint16": 5,
-    "int32": 6,
-    "uint32": 7,
-    "int64": 8,
-    "uint64": 9,
-    "float32": 10,
-    "float64": 11,
-    "char": 3,  # rosidl maps .msg char to IDL uint8
-    "bool": 15,
-    "byte": 16,
-    "string": 17,
-    "wstring": 18,
-}
-_BOUNDED = {"string": 21, "wstring": 22}
-
-
-def type_description(type_name: str, all_specs: dict[str, MsgSpec]) -> dict[str, Any]:
-    """The type description (type_description_interfaces/TypeDescription as a dict, without
-    default values) that the RIHS01 hash is computed from."""
-    described: dict[str, dict[str, Any]] = {}
-
-    def field_type(t: Any) -> dict[str, Any]:
-        if t.is_message:
-            tid, nested = 1, t.base
-            describe(t.base)
-        elif t.string_bound is not None:
-            tid, nested = _BOUNDED[t.base], ""
-        else:
-            tid, nested = _TYPE_IDS[t.base], ""
-        capacity = 0
-        if t.array is not None:
-            if t.array >= 0:
-                tid, capacity = tid + 48, t.array
-            elif t.bound is not None:
-                tid, capacity = tid + 96, t.bound
-            else:
-                tid += 144
-        return {
-            "type_id": tid,
-            "capacity": capacity,
-            "string_capacity": t.string_bound or 0,
-            "nested_type_name": nested,
-        }
-
-    def describe(name: str) -> None:
-        if name in described:
-            return
-        described[name] = {}  # recursion guard
-        try:
-            spec = all_specs[name]
-        except KeyError:
-            raise UnknownSchemaError(f"no definition of {name} (needed by {type_name})") from None
-        fields = [{"name": f.name, "type": field_type(f.type)} for f in spec.fields] or [
-            {
-                "name": "structure_needs_at_least_one_member",
-                "type": {"type_id": 3, "capacity": 0, "string_capacity": 0, "nested_type_name": ""},
-            }
-        ]
-        described[name] = {"type_name": name, "fields": fields}
-
-    root = full_name(type_name)
-    describe(root)
-    return {
-        "type_description": described[root],
-        "referenced_type_descriptions": [described[k] for k in sorted(described) if k != root],
-    }
-
-
-def hash_of(type_name: str, all_specs: dict[str, MsgSpec]) -> str:
-    """RIHS01 hash of ``type_name`` given its specs."""
-    text = json.dumps(type_description(type_name, all_specs))
-    return "RIHS01_" + hashlib.sha256(text.encode()).hexdigest()
+    return Codec(parsed(type_name))
 
 
 @lru_cache(maxsize=256)
 def type_hash(type_name: str) -> str:
-    """RIHS01 hash of a type whose .msg files are found (rosbag2's ``topic_type_hash``)."""
-    return hash_of(full_name(type_name), specs(type_name))
+    """RIHS01 hash of a type whose .msg files are found (rosbag2's ``topic_type_hash``),
+    computed by rosbags. rosidl maps a .msg ``char`` to ``uint8`` before hashing (rosbags
+    hashes it as the IDL char): the types are hashed with that mapping."""
+    d = parsed(type_name)
+    store = Typestore()
+    store.register(retype(d.types, {"char": "uint8"}))
+    return store.hash_rihs01(d.root)
 
 
 __all__ = [
@@ -221,11 +146,9 @@ __all__ = [
     "add_search_dir",
     "codec",
     "definition",
-    "hash_of",
     "msg_text",
+    "parsed",
     "rosbag2_dependencies",
     "search_dirs",
-    "specs",
-    "type_description",
     "type_hash",
 ]

@@ -34,7 +34,7 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 from mcap.writer import Writer as McapWriter
 
 from .. import __version__
-from . import _yaml, qos, schemas
+from . import qos, schemas
 from .errors import BagClosedError, BagError, BagExistsError, BagWriteError, SerializationError
 from .msgdef import full_name
 
@@ -437,7 +437,7 @@ class BagWriter:
                 if failure is None:
                     try:
                         self._mcap.add_metadata(
-                            ROSBAG2_METADATA, {"serialized_metadata": _yaml.dump(meta) + "\n"}
+                            ROSBAG2_METADATA, {"serialized_metadata": qos.yaml_text(meta)}
                         )
                         self._mcap.finish()
                         self._sink.fsync()
@@ -456,7 +456,7 @@ class BagWriter:
             finally:
                 self._sink.close()
             if self.bag_dir is not None:
-                text = _yaml.dump({"rosbag2_bagfile_information": meta}) + "\n"
+                text = qos.yaml_text({"rosbag2_bagfile_information": meta})
                 tmp = self.bag_dir / "metadata.yaml.tmp"
                 tmp.write_text(text, encoding="utf-8")
                 tmp.replace(self.bag_dir / "metadata.yaml")

@@ -45,7 +45,7 @@ from rclpy.signals import SignalHandlerOptions
 from .. import __version__
 from ..bag import BagWriteError, BagWriter, schemas
 from ..bag.errors import BagError
-from ..bag.msgdef import full_name
+from ..bag.msgdef import nested
 from ..vocabulary import (
     CLOCK_TOPIC,
     DEFAULT_NAMESPACE,
@@ -87,15 +87,15 @@ _NS = 1_000_000_000
 def stamp_offset(type_name: str) -> bool:
     """True if the CDR of ``type_name`` starts with a builtin_interfaces/Time (directly, or
     as the stamp of a leading std_msgs/Header): its first 8 bytes are then the stamp."""
-    all_specs = schemas.specs(type_name)
-    spec = all_specs[full_name(type_name)]
-    while spec.fields:
-        first = spec.fields[0].type
-        if not first.is_message or first.array is not None:
+    d = schemas.parsed(type_name)
+    fields = d.types[d.root][1]
+    while fields:
+        inner = nested(fields[0][1], scalar=True)
+        if inner is None:
             return False
-        if first.base == "builtin_interfaces/msg/Time":
+        if inner == "builtin_interfaces/msg/Time":
             return True
-        spec = all_specs[first.base]
+        fields = d.types[inner][1]
     return False
 
 
