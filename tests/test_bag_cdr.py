@@ -293,11 +293,13 @@ def test_decode_errors():
         c.decode(b"\x00\x03\x00\x00" + good[4:])  # PL_CDR_LE
     bad_len = bytearray(good)
     bad_len[-44:-40] = (10**6).to_bytes(4, "little")  # the samples count
-    with pytest.raises(SerializationError, match="1000000"):
+    with pytest.raises(SerializationError, match=r"at field ProbeFrame\.samples_m: .*1000000"):
         c.decode(bytes(bad_len))
     bad_string = bytearray(good)
     bad_string[12:16] = (2**32 - 1).to_bytes(4, "little")  # the frame_id length
-    with pytest.raises(SerializationError, match="4294967295"):
+    with pytest.raises(
+        SerializationError, match=r"ProbeFrame\.header > Header\.frame_id: .*4294967295"
+    ):
         c.decode(bytes(bad_string))
 
 

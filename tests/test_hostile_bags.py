@@ -110,7 +110,7 @@ def test_schema_work_is_bounded_and_named(case, tmp_path, map_file):
         "self_recursive": "contains itself (recursive schema)",
         "nested_600_deep": "nested more than 64 levels deep",
         # within the bounds: each message is refused when its bytes run out
-        "nested_fixed_arrays": "cannot decode 404 bytes",
+        "nested_fixed_arrays": "cannot decode 404 bytes at field A.b > B.c > C.d",
     }[case]
     assert want in errors, errors
     assert data["message_counts"]["/saw1/probes"] == {"present": 20, "analysed": 0}

@@ -100,9 +100,28 @@ class Codec:
             msg, _ = func(view[4:], 0, self.message_class, self.typestore)
         except (SerdeError, struct.error, ValueError, IndexError) as exc:
             raise SerializationError(
-                f"{self.type_name}: cannot decode {len(view)} bytes: {exc}"
+                f"{self.type_name}: cannot decode {len(view)} bytes{self._failing_field(exc)}: "
+                f"{exc}"
             ) from exc
         return msg
+
+    def _failing_field(self, exc: BaseException) -> str:
+        """``" at field A.b > B.c"``: where the generated deserializers were when ``exc``
+        was raised (rosbags' error names only the offset). Each frame of a generated
+        ``deserialize_cdr`` holds its type (``cls``) and the field values decoded so far
+        (``values``): the failing field is the next one. Empty if that is not found."""
+        path = []
+        tb = exc.__traceback__
+        while tb is not None:
+            frame = tb.tb_frame
+            if frame.f_code.co_name == "deserialize_cdr":
+                name = getattr(frame.f_locals.get("cls"), "__msgtype__", "")
+                values = frame.f_locals.get("values")
+                fields = self.typestore.fielddefs.get(name, ([], []))[1]
+                if isinstance(values, list) and len(values) < len(fields):
+                    path.append(f"{name.rsplit('/', 1)[-1]}.{fields[len(values)][0]}")
+            tb = tb.tb_next
+        return f" at field {' > '.join(path)}" if path else ""
 
     def encode(self, msg: Any) -> bytes:
         """Message object or dict -> CDR bytes (little endian, with the header)."""
@@ -132,17 +151,18 @@ class Codec:
         )
         names = [f for f, *_ in ops if f != PLACEHOLDER]
         known = frozenset(f for f, *_ in ops)
+        by_key = tuple((f, d, op) for f, _a, d, op in ops)
 
         def convert(value: Any) -> Any:
-            if value is None:
-                return cls(*[op(d) for _f, _a, d, op in ops])
-            if isinstance(value, Mapping):
-                extra = value.keys() - known
-                if extra:
+            if type(value) is dict or isinstance(value, Mapping):
+                if not known.issuperset(value):
+                    extra = sorted(str(k) for k in value if k not in known)
                     raise SerializationError(
-                        f"{name}: unknown field(s) {sorted(map(str, extra))[:5]} (fields: {names})"
+                        f"{name}: unknown field(s) {extra[:5]} (fields: {names})"
                     )
-                return cls(*[op(value.get(f, d)) for f, _a, d, op in ops])
+                return cls(*[op(value.get(f, d)) for f, d, op in by_key])
+            if value is None:
+                return cls(*[op(d) for _f, d, op in by_key])
             vals = []
             for f, attr, _d, op in ops:
                 v = getattr(value, attr, _MISSING)
@@ -196,6 +216,8 @@ def _scalar(where: str, base: str, string_bound: int) -> Convert:
     if base == "string":
 
         def convert_string(v: Any) -> str:
+            if type(v) is str and not string_bound:
+                return v
             if v is None:
                 return ""
             if not isinstance(v, str):
@@ -211,6 +233,8 @@ def _scalar(where: str, base: str, string_bound: int) -> Convert:
     if base == "bool":
 
         def convert_bool(v: Any) -> bool:
+            if type(v) is bool:
+                return v
             if v is None:
                 return False
             if not isinstance(v, bool | int | np.bool_ | np.integer):
@@ -222,6 +246,8 @@ def _scalar(where: str, base: str, string_bound: int) -> Convert:
         single = base == "float32"
 
         def convert_float(v: Any) -> float:
+            if type(v) is float and not single:
+                return v
             if v is None:
                 return 0.0
             if not isinstance(v, int | float | np.integer | np.floating):
@@ -238,6 +264,8 @@ def _scalar(where: str, base: str, string_bound: int) -> Convert:
     lo, hi = _RANGES[base]
 
     def convert_int(v: Any) -> int:
+        if type(v) is int and lo <= v <= hi:
+            return v
         if v is None:
             return 0
         if isinstance(v, bytes | bytearray) and hi == 255:  # rclpy's byte: one-byte bytes
