@@ -39,7 +39,6 @@ from rosbags.typesys.store import Typestore
 from .errors import SchemaParseError, SerializationError
 from .msgdef import Definition, retype
 
-CDR_LE_HEADER = b"\x00\x01\x00\x00"
 #: The field rosbags (as rosidl) gives a message type without fields.
 PLACEHOLDER = "structure_needs_at_least_one_member"
 

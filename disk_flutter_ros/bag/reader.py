@@ -29,6 +29,7 @@ import struct
 import zlib
 from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, BinaryIO, NamedTuple
 
@@ -190,7 +191,6 @@ class BagReader:
         #: Messages present but not delivered because they could not be decoded, per topic.
         self.undecodable: dict[str, int] = {}
         self._decompressor = mc.Decompressor()
-        self._codecs: dict[tuple[str, bytes], Codec] = {}
         self._bad_channels: set[tuple[str, int]] = set()
         self._chunk_bad = False
         self._undefined: set[tuple[str, int]] = set()
@@ -781,23 +781,27 @@ class BagReader:
                     "(only ros2msg)",
                     st.path,
                 )
-            key = (schema.name, schema.data)
-            codec = self._codecs.get(key)
-            if codec is None:
-                try:
-                    codec = Codec(parse_definition(schema.name, schema.data.decode("utf-8")))
-                except (SchemaParseError, UnknownSchemaError, UnicodeDecodeError) as exc:
-                    reason = exc.reason if isinstance(exc, BagError) else str(exc)
-                    raise UnknownSchemaError(
-                        f"topic {ch.topic}: schema {schema.name} cannot be used: {reason}",
-                        st.path,
-                    ) from exc
-                self._codecs[key] = codec
-            return codec
+            try:
+                return _schema_codec(schema.name, bytes(schema.data))
+            except (SchemaParseError, UnknownSchemaError, UnicodeDecodeError) as exc:
+                reason = exc.reason if isinstance(exc, BagError) else str(exc)
+                raise UnknownSchemaError(
+                    f"topic {ch.topic}: schema {schema.name} cannot be used: {reason}",
+                    st.path,
+                ) from exc
         except UnknownSchemaError as exc:
             self._bad_channels.add(key_bad)
             self._damage(exc)
             return None
+
+
+@lru_cache(maxsize=32)
+def _schema_codec(name: str, data: bytes) -> Codec:
+    """The codec of a bag schema, shared by the readers of a process (the bags of a saw
+    carry the same schemas). Building one is rosbags' parser and code generation: about
+    40 ms a type, 0.3 s for the 8 types of a recorded bag (measured; 6 ms with the
+    hand-written parser and codec it replaced), so once per process, not per bag."""
+    return Codec(parse_definition(name, data.decode("utf-8")))
 
 
 _READ = frozenset({mc.HEADER, mc.SCHEMA, mc.CHANNEL, mc.MESSAGE, mc.CHUNK, mc.METADATA})
