@@ -44,7 +44,7 @@ from .errors import SchemaParseError, UnknownSchemaError
 Typesdict = dict[str, tuple[list[Any], list[tuple[str, Any]]]]
 
 SEPARATOR = "=" * 80
-#: Longest definition text taken (the largest installed ROS 2 definition is under 40 KB).
+#: Longest definition text taken (the largest installed ROS 2 definition has 16 K characters).
 MAX_SCHEMA_CHARS = 1 << 20
 #: Deepest nesting of message types a schema may use (ROS 2's own types nest a few levels).
 MAX_NESTING = 64
