@@ -2,8 +2,8 @@
 
 Each subpackage may import only the subpackages written down for it in LAYERS (the one
 place the layering is written; README "Layout" describes it), ROS (rclpy and message
-packages) only from ros/, matplotlib only from plots/, Dask only from fleet/, aiohttp only
-from dashboard/. The composition roots (cli.py, the dashboard's app) may import anything.
+packages) only from ros/, matplotlib only from plots/, rosbags, PyYAML and mcap only from bag/, Dask only
+from fleet/, aiohttp only from dashboard/. The composition roots (cli.py, the dashboard's app) may import anything.
 The check is tried on offending snippets first, so it is known to fail.
 """
 
@@ -50,6 +50,7 @@ OWNED = {
         "rosbag2_py",
     },
     "plots": {"matplotlib"},
+    "bag": {"rosbags", "yaml", "mcap"},
     "fleet": {"dask", "distributed"},
     "dashboard": {"aiohttp"},
 }

@@ -15,7 +15,6 @@ import math
 
 import numpy as np
 import pytest
-from spectrum_reference import peaks_of, welch_spectrum
 from test_monitor_support import toy_map
 
 from disk_flutter_ros.monitor import MonitorConfig
@@ -41,6 +40,8 @@ from disk_flutter_ros.monitor.spectrum import (
     welch_spectra,
 )
 from disk_flutter_ros.monitor.validate import rate_problem, sample_problems
+
+from spectrum_reference import peaks_of, welch_spectrum
 
 FS = 2000.0
 BAND = (2.0, 1.0, 1.5, 900.0)  # window_s, segment_s, min_freq_hz, max_freq_hz

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from spectrum_reference import find_peaks, welch_spectrum
 from test_monitor_support import (
     F_ST01,
     Feeder,
@@ -23,6 +22,8 @@ from disk_flutter_ros.monitor import Monitor, MonitorConfig
 from disk_flutter_ros.monitor.buffers import ProbeStream, RingBuffer, TimeSeries
 from disk_flutter_ros.monitor.growth import log_slope
 from disk_flutter_ros.monitor.matching import match_peak
+
+from spectrum_reference import find_peaks, welch_spectrum
 
 FS = 2000.0
 
