@@ -1,9 +1,10 @@
 """The package's layering, enforced: an AST walk over every module of disk_flutter_ros.
 
 Each subpackage may import only the subpackages written down for it in LAYERS (the one
-place the layering is written; README "Layout" describes it), ROS (rclpy and message
-packages) only from ros/, matplotlib only from plots/, rosbags, PyYAML and mcap only from bag/, Dask only
-from fleet/, aiohttp only from dashboard/. The composition roots (cli.py, the dashboard's app) may import anything.
+place the layering is written; README "Layout" describes it). Third-party packages owned
+by one layer (OWNED): ROS (rclpy and message packages) only from ros/, matplotlib only
+from plots/, rosbags, PyYAML and mcap only from bag/, Dask only from fleet/, aiohttp only
+from dashboard/. The composition roots (cli.py, the dashboard's app) may import anything.
 The check is tried on offending snippets first, so it is known to fail.
 """
 
