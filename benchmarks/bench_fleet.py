@@ -1,5 +1,6 @@
-"""Fleet throughput: the same bags serial (one process, no Dask) vs ``disk-flutter fleet``'s
-driver on a LocalCluster of 1 and of 2 worker processes.
+"""Fleet throughput: the same bags serial (one process, no Dask), in two plain worker
+processes (no Dask), and through ``disk-flutter fleet``'s driver on a LocalCluster of 1 and
+of 2 worker processes.
 
 The fleet: ``--saws`` x ``--shifts`` bags (default 4 x 2 = 8) of ``--duration-s`` (default
 60 s) each, the default disk held at its steady-stable speed, two probes at 10 kHz
@@ -7,17 +8,23 @@ The fleet: ``--saws`` x ``--shifts`` bags (default 4 x 2 = 8) of ``--duration-s`
 cached in the temporary directory; one precomputed map for all (``--map``), so the runs time
 the bags, not the map.
 
-Timed (wall clock): serial = ``task.analyse_bag`` on each bag in this process; 1 and 2
-workers = ``driver.run_fleet`` into a fresh output folder, both in total (cluster start-up
-included) and from the moment the cluster is up (the part that scales). Printed: bag time
-analysed per wall second, the speed-up of 2 workers over serial (goal >= 1.8x for these
-CPU-bound bags: met / NOT met), the overhead per bag of going through Dask (1 worker minus
-serial, per bag), and the projected time of a mill-day (20 saws x 24 h of bags) per worker
-core.
+Every run calls the same ``task.analyse_bag`` with an output folder (serial: in this
+process's main thread; the others: in their worker processes), and each call reports its
+own cost: wall time, CPU time of its process and of its thread, and its thread's page
+faults. Timed (wall clock): serial; 2 plain processes (``ProcessPoolExecutor``, the
+ceiling of two processes on this machine without Dask); 1 and 2 Dask workers
+(``driver.run_fleet`` into a fresh output folder), in total (cluster start-up included) and
+from the moment the cluster is up (the part that scales). Printed: bag time analysed per
+wall second; the speed-up of 2 workers over serial (goal >= 1.8x for these CPU-bound bags:
+met / NOT met); the per-bag CPU side by side (serial vs in a worker: a worker that costs
+more CPU per bag than serial cannot scale, whatever the machine's other load); the overhead
+per bag of going through Dask; the driver process's CPU (client, scheduler, nannies); and
+the projected time of a mill-day (20 saws x 24 h of bags) per worker core.
 
-The machine's cores may be shared with other work: the figures are what this run measured;
-the CPU time (this process for serial, inside the tasks for the workers) shows how much
-of a core each got. The mill-day projection uses the workers' CPU time per bag.
+The machine's cores may be shared with other work: the wall figures are what this run
+measured; the CPU figures come from inside the tasks and hold on a shared machine (up to the
+slow-down of a core whose neighbour is busy); ``--repeat N`` repeats the timed runs and
+prints each run's ratio and their median.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_fleet.py [--duration-s 60]
 """
@@ -27,12 +34,16 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import multiprocessing
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -67,10 +78,49 @@ def fleet_bags(saws: int, shifts: int, duration_s: float) -> tuple[list[Path], P
     return sorted((folder / "bags").glob("*/*.mcap")), folder / "map.json"
 
 
-def timed_fleet(bags: list[Path], map_file: Path, workers: int) -> tuple[float, float, list[dict]]:
-    """(total wall s, wall s once the cluster is up, per-bag results) of a fresh run."""
-    out = Path(tempfile.mkdtemp(prefix="bench_fleet_out_"))
-    up: list[float] = []
+def fresh_out() -> Path:
+    return Path(tempfile.mkdtemp(prefix="bench_fleet_out_"))
+
+
+def timed_serial(bags: list[Path], map_file: Path) -> tuple[float, list[dict[str, Any]]]:
+    """(wall s, per-bag results) of the bags one after the other in this process."""
+    out = fresh_out()
+    try:
+        t0 = time.perf_counter()
+        results = [analyse_bag(str(b), str(map_file), str(out)) for b in bags]
+        return time.perf_counter() - t0, results
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def _ready() -> int:
+    return os.getpid()
+
+
+def timed_processes(bags: list[Path], map_file: Path, n: int) -> tuple[float, list[dict[str, Any]]]:
+    """(wall s once the processes are up, per-bag results) of the bags on ``n`` plain
+    worker processes (spawned, BLAS limited, the package imported; no Dask)."""
+    out = fresh_out()
+    ctx = multiprocessing.get_context("spawn")
+    try:
+        with ProcessPoolExecutor(n, mp_context=ctx, initializer=limit_process) as pool:
+            for f in [pool.submit(_ready) for _ in range(n)]:
+                f.result()
+            t0 = time.perf_counter()
+            futures = [pool.submit(analyse_bag, str(b), str(map_file), str(out)) for b in bags]
+            results = [f.result() for f in futures]
+            return time.perf_counter() - t0, results
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def timed_fleet(
+    bags: list[Path], map_file: Path, workers: int
+) -> tuple[float, float, float, list[dict[str, Any]]]:
+    """(total wall s, wall s once the cluster is up, CPU s of this process once the cluster
+    is up, per-bag results) of a fresh run."""
+    out = fresh_out()
+    up: list[tuple[float, float]] = []
     try:
         t0 = time.perf_counter()
         run = run_fleet(
@@ -78,13 +128,37 @@ def timed_fleet(bags: list[Path], map_file: Path, workers: int) -> tuple[float, 
             out,
             workers=workers,
             map_file=str(map_file),
-            on_cluster=lambda *_: up.append(time.perf_counter()),
+            on_cluster=lambda *_: up.append((time.perf_counter(), time.process_time())),
         )
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
     finally:
         shutil.rmtree(out, ignore_errors=True)
     assert not any(r["errors"] for r in run.results), [r["errors"] for r in run.results]
-    return t1 - t0, t1 - up[0], run.results
+    return t1 - t0, t1 - up[0][0], c1 - up[0][1], run.results
+
+
+def per_bag(results: list[dict[str, Any]]) -> dict[str, float]:
+    """Means over the bags of what each task reported about itself."""
+    n = len(results)
+
+    def mean(key: str) -> float:
+        return sum(r[key] for r in results) / n
+
+    wall: dict[int, float] = {}
+    cpu: dict[int, float] = {}
+    for r in results:
+        wall[r["worker_pid"]] = wall.get(r["worker_pid"], 0.0) + r["analysis_wall_s"]
+        cpu[r["worker_pid"]] = cpu.get(r["worker_pid"], 0.0) + r["analysis_cpu_s"]
+    return {
+        "wall": mean("analysis_wall_s"),
+        "cpu": mean("analysis_cpu_s"),
+        "thread": mean("analysis_thread_cpu_s"),
+        "others": max(mean("analysis_cpu_s") - mean("analysis_thread_cpu_s"), 0.0),
+        "faults": mean("analysis_page_faults"),
+        "busiest_wall": max(wall.values()),
+        "busiest_cpu": max(cpu.values()),
+        "total_cpu": sum(cpu.values()),
+    }
 
 
 def main() -> int:
@@ -92,6 +166,7 @@ def main() -> int:
     ap.add_argument("--saws", type=int, default=4)
     ap.add_argument("--shifts", type=int, default=2)
     ap.add_argument("--duration-s", type=float, default=60.0)
+    ap.add_argument("--repeat", type=int, default=1, help="timed runs (each: all the modes)")
     args = ap.parse_args()
     limit_process()
     bags, map_file = fleet_bags(args.saws, args.shifts, args.duration_s)
@@ -99,57 +174,99 @@ def main() -> int:
     bag_time = n * args.duration_s
     print(
         f"fleet: {n} bags x {args.duration_s:g} s = {bag_time:g} s of bag time; "
-        f"{os.cpu_count()} CPUs"
+        f"{os.cpu_count()} CPUs; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}"
     )
     analyse_bag(str(bags[0]), str(map_file))  # warm-up: imports, map load
-    t0, c0 = time.perf_counter(), time.process_time()
-    for b in bags:
-        analyse_bag(str(b), str(map_file))
-    serial = time.perf_counter() - t0
-    serial_cpu = time.process_time() - c0
+    ratios: list[float] = []
+    for rep in range(args.repeat):
+        if args.repeat > 1:
+            print(f"-- run {rep + 1} of {args.repeat}")
+        ratios.append(one_run(bags, map_file, bag_time))
+    if args.repeat > 1:
+        med = statistics.median(ratios)
+        print(
+            f"RESULT over {args.repeat} runs: 2 workers vs serial "
+            f"{', '.join(f'{r:.2f}x' for r in ratios)}; median {med:.2f}x "
+            f"(goal >= {GOAL}x: {'met' if med >= GOAL else 'NOT met'})"
+        )
+    return 0
+
+
+def one_run(bags: list[Path], map_file: Path, bag_time: float) -> float:
+    """One timed run of every mode; prints it and returns the 2-worker speed-up."""
+    n = len(bags)
+    serial, serial_results = timed_serial(bags, map_file)
+    cols: dict[str, dict[str, float]] = {"serial": per_bag(serial_results)}
     print(f"serial (this process, no Dask): {serial:7.2f} s  ({bag_time / serial:6.1f}x real time)")
-    print(f"  CPU {serial_cpu:.2f} s: {serial_cpu / serial:.2f} of a core was ours (shared)")
+    plain, plain_results = timed_processes(bags, map_file, 2)
+    cols["2 processes"] = per_bag(plain_results)
+    print(
+        f"2 plain processes (no Dask):    {plain:7.2f} s once up ({bag_time / plain:6.1f}x real "
+        f"time): {serial / plain:.2f}x serial"
+    )
     rows = {}
     for workers in (1, 2):
-        total, running, results = timed_fleet(bags, map_file, workers)
+        total, running, driver_cpu, results = timed_fleet(bags, map_file, workers)
         assert len(results) == n
-        rows[workers] = (total, running)
-        task_wall = sum(r["analysis_wall_s"] for r in results)
-        task_cpu = sum(r["analysis_cpu_s"] for r in results)
-        rows[workers] += (task_wall, task_cpu)
+        rows[workers] = (total, running, driver_cpu)
+        cols[f"{workers} worker{'s' if workers > 1 else ''}"] = per_bag(results)
         print(
             f"fleet, {workers} worker{'s' if workers > 1 else ' '}: {total:7.2f} s total, "
             f"{running:7.2f} s once the cluster is up ({bag_time / running:6.1f}x real time)"
         )
-        print(
-            f"  in the tasks: {task_wall:.2f} s wall, {task_cpu:.2f} s CPU; outside them "
-            f"{1e3 * (running * workers - task_wall) / n:.0f} ms per bag per worker slot"
-        )
-    speedup = serial / rows[2][1]
-    speedup_total = serial / rows[2][0]
-    print(
-        f"2 workers vs serial: {speedup:.2f}x once up, {speedup_total:.2f}x with the start-up "
-        f"(goal >= {GOAL}x once up: {'met' if speedup >= GOAL else 'NOT met'})"
+    names = list(cols)
+    print("per bag, as each task measured itself:" + "".join(f"{k:>13s}" for k in names))
+    lines = (
+        ("  wall (s)", "wall", 1.0, ".3f"),
+        ("  CPU of its process (s)", "cpu", 1.0, ".3f"),
+        ("  CPU of its thread (s)", "thread", 1.0, ".3f"),
+        ("  CPU of the other threads (ms)", "others", 1e3, ".0f"),
+        ("  page faults of its thread", "faults", 1.0, ".0f"),
     )
-    print(f"2 workers vs 1 worker: {rows[1][1] / rows[2][1]:.2f}x once up")
+    for label, key, scale, fmt in lines:
+        print(f"{label:38s}" + "".join(f"{scale * cols[k][key]:13{fmt}}" for k in names))
+    for label, key in (("wall", "busiest_wall"), ("CPU", "busiest_cpu")):
+        print(
+            f"{'  busiest process, its bags (s ' + label + ')':38s}"
+            + "".join(f"{cols[k][key]:13.2f}" for k in names)
+        )
+    s_cpu = cols["serial"]["cpu"]
+    w1, w2, p2 = (cols[k]["cpu"] for k in ("1 worker", "2 workers", "2 processes"))
+    print(
+        f"CPU per bag in a Dask worker vs serial: {w1:.3f} s vs {s_cpu:.3f} s "
+        f"({w1 / s_cpu:.2f}x) on 1 worker, {w2:.3f} s ({w2 / s_cpu:.2f}x) on 2; in 2 plain "
+        f"processes {p2:.3f} s ({p2 / s_cpu:.2f}x)"
+    )
+    print(
+        "2 workers vs serial from the tasks' CPU (serial CPU / the busiest worker's CPU: the "
+        f"ratio if each process had a core to itself, Dask's gaps left out): "
+        f"{cols['serial']['total_cpu'] / cols['2 workers']['busiest_cpu']:.2f}x; 2 plain "
+        f"processes {cols['serial']['total_cpu'] / cols['2 processes']['busiest_cpu']:.2f}x"
+    )
+    print(
+        "driver process (client, scheduler, nannies) once up: "
+        f"{1e3 * rows[1][2] / n:.0f} ms CPU per bag (1 worker), {1e3 * rows[2][2] / n:.0f} ms (2)"
+    )
     overhead = (rows[1][1] - serial) / n
     print(
-        f"CPU per bag: serial {serial_cpu / n:.2f} s, in a worker {rows[1][3] / n:.2f} s "
-        f"(1 worker), {rows[2][3] / n:.2f} s (2 workers); the wall figures depend on the CPU "
-        "the machine's other work leaves"
-    )
-    print(
-        f"overhead of Dask per bag (1 worker - serial): {1e3 * overhead:+.0f} ms; "
+        f"overhead of Dask per bag (1 worker - serial, wall): {1e3 * overhead:+.0f} ms; "
         f"cluster start-up {rows[1][0] - rows[1][1]:.1f} s (1 worker), "
         f"{rows[2][0] - rows[2][1]:.1f} s (2 workers)"
     )
-    per_core = bag_time / rows[1][3]  # bag seconds per CPU second of one worker
+    per_core = bag_time / n / w1  # bag seconds per CPU second of one worker
     print(
         f"mill-day (20 saws x 24 h = {MILL_DAY_H:g} h of bags, from the workers' CPU time): "
         f"{MILL_DAY_H / per_core:.1f} h on one worker core, {MILL_DAY_H / per_core / 8:.2f} h "
         "on 8 (if it scales)"
     )
-    return 0
+    print(f"2 workers vs 1 worker: {rows[1][1] / rows[2][1]:.2f}x once up")
+    speedup = serial / rows[2][1]
+    print(
+        f"RESULT: 2 workers vs serial: {speedup:.2f}x once the cluster is up "
+        f"({serial / rows[2][0]:.2f}x with the start-up); goal >= {GOAL}x once up: "
+        f"{'met' if speedup >= GOAL else 'NOT met'}"
+    )
+    return speedup
 
 
 if __name__ == "__main__":

@@ -35,6 +35,35 @@ DASHBOARD_ADDRESS = "127.0.0.1:8787"
 
 Progress = Callable[[int, int], None]
 
+#: Dask settings of the local cluster, each for a cost measured on this project's bags
+#: (8 bags x 60 s, 2 probes at 10 kHz, a 2-core PC; CPU time per bag reported by the task
+#: itself, so the figures hold on a shared machine; ``benchmarks/bench_fleet.py``):
+#:
+#: - ``MALLOC_TRIM_THRESHOLD_``: dask's nanny sets it to 65536 in every worker's environment
+#:   (to return freed memory to the OS). Setting it turns off glibc's adaptive mmap
+#:   threshold: every array over 128 kB (the spectra's FFT buffers: 4 x 10000 samples) is
+#:   then a fresh ``mmap``, zeroed page by page: 38 000 page faults and 0.10 s of system time
+#:   per bag instead of 700 and 0.01 s, and cold caches: 1.28 s of CPU per bag in a worker
+#:   against 0.98 s in a plain process; a plain process given the same variable costs the
+#:   same 1.21 s. ``None`` leaves glibc's defaults, as in ``disk-flutter replay``; the replay
+#:   streams the bag and its tables are bounded, so a worker's memory stays bounded anyway.
+#: - the event-loop health check every 20 ms (``admin.tick``), the system monitor every
+#:   500 ms and the memory monitor every 100 ms wake each worker, each nanny and the
+#:   scheduler: an idle worker took 27 ms of CPU per second and the driver process (client,
+#:   scheduler, nannies) 44-57 ms per second; with 1 s, 2 s and 500 ms, 5 ms and 9 ms. On
+#:   2 cores that was up to a tenth of the CPU the bags need. (A loop blocked for longer
+#:   than ``admin.tick.limit``, 3 s, is still reported; a worker over its memory limit is
+#:   still stopped, within 0.5 s.)
+#: - the workers' statistical profiler samples the task thread every 10 ms (GIL and CPU
+#:   taken from the bags); the dashboard's profile page is empty without it.
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "500ms",
+    "distributed.worker.profile.enabled": False,
+}
+
 
 def require_dask(what: str = "fleet") -> None:
     """Raise a one-line :class:`MissingDependencyError` without dask and distributed."""
@@ -114,27 +143,27 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     import dask
 
     n = workers or max(os.cpu_count() or 1, 1)
-    # The workers' statistical profiler samples the task thread every 10 ms: CPU and GIL
-    # taken from the bags (the dashboard's profile page is empty without it).
-    dask.config.set({"distributed.worker.profile.enabled": False})
-    try:
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=DASHBOARD_ADDRESS,
-            silence_logs=logging.ERROR,
-        )
-    except OSError:  # the dashboard could not bind: run without it
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
+    # The settings hold while the cluster is made: the nanny copies the config and the
+    # pre-spawn environment then, and gives them to every worker it (re)starts.
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        try:
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=DASHBOARD_ADDRESS,
+                silence_logs=logging.ERROR,
+            )
+        except OSError:  # the dashboard could not bind: run without it
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
     return Client(cluster), cluster
 
 

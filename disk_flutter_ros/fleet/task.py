@@ -124,7 +124,8 @@ def analyse_bag(
     if not _limited:  # a Dask worker process: one BLAS thread (threads.py)
         limit_process()
         _limited = True
-    wall0, cpu0 = time.perf_counter(), time.process_time()
+    wall0, cpu0, thread0 = time.perf_counter(), time.process_time(), time.thread_time()
+    faults0 = _page_faults()
     map_sha, fmap = _load_map(map_file)
     info = bag_info(bag, shift_hours)
     result = replay([bag], fmap, map_source=f"map file {Path(map_file).name}")
@@ -143,9 +144,14 @@ def analyse_bag(
             "worker_pid": os.getpid(),
         }
     )
-    # the cost of the bag on its worker (s): not part of the result's content
+    # the cost of the bag where it ran: not part of the result's content. CPU of the whole
+    # process (s; in a Dask worker its event loop too) and of the thread that ran the bag
+    # (s), and that thread's minor page faults (-1 where the OS does not count per thread)
     out["analysis_wall_s"] = time.perf_counter() - wall0
     out["analysis_cpu_s"] = time.process_time() - cpu0
+    out["analysis_thread_cpu_s"] = time.thread_time() - thread0
+    faults1 = _page_faults()
+    out["analysis_page_faults"] = faults1 - faults0 if faults0 >= 0 and faults1 >= 0 else -1
     try:
         out.update(bag_stamp(bag))
     except OSError as exc:
@@ -157,6 +163,16 @@ def analyse_bag(
         tmp.write_text(json.dumps(out, indent=1) + "\n")
         tmp.replace(path)
     return out
+
+
+def _page_faults() -> int:
+    """Minor page faults of the calling thread so far (Linux), else -1."""
+    try:
+        import resource
+
+        return int(resource.getrusage(resource.RUSAGE_THREAD).ru_minflt)
+    except (ImportError, AttributeError, OSError):
+        return -1
 
 
 def _map_mismatch(bag: str, fmap: FlutterMap) -> str:
