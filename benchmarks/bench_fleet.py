@@ -13,8 +13,9 @@ process's main thread; the others: in their worker processes), and each call rep
 own cost: wall time, CPU time of its process and of its thread, and its thread's page
 faults. Timed (wall clock): serial; 2 plain processes (``ProcessPoolExecutor``, the
 ceiling of two processes on this machine without Dask); 1 and 2 Dask workers
-(``driver.run_fleet`` into a fresh output folder), in total (cluster start-up included) and
-from the moment the cluster is up (the part that scales). Printed: bag time analysed per
+(``driver.run_fleet`` into a fresh output folder), in total (cluster start-up and shutdown
+included) and from the moment the cluster is up to the last result (the part that scales;
+the goal's figure; start-up and shutdown are printed apart). Printed: bag time analysed per
 wall second; the speed-up of 2 workers over serial (goal >= 1.8x for these CPU-bound bags:
 met / NOT met); the per-bag CPU side by side (serial vs in a worker: a worker that costs
 more CPU per bag than serial cannot scale, whatever the machine's other load); the overhead
@@ -114,13 +115,19 @@ def timed_processes(bags: list[Path], map_file: Path, n: int) -> tuple[float, li
         shutil.rmtree(out, ignore_errors=True)
 
 
-def timed_fleet(
-    bags: list[Path], map_file: Path, workers: int
-) -> tuple[float, float, float, list[dict[str, Any]]]:
-    """(total wall s, wall s once the cluster is up, CPU s of this process once the cluster
-    is up, per-bag results) of a fresh run."""
+def timed_fleet(bags: list[Path], map_file: Path, workers: int) -> dict[str, Any]:
+    """A fresh run's times (s): ``total`` (start-up and shutdown included), ``running``
+    (from the moment the cluster is up to the last result), ``shutdown`` (the last result
+    to the return), ``driver_cpu`` (CPU of this process while running: client, scheduler,
+    nannies), and the per-bag ``results``."""
     out = fresh_out()
     up: list[tuple[float, float]] = []
+    last: list[tuple[float, float]] = []
+
+    def progress(done: int, total: int) -> None:
+        if done == total:
+            last.append((time.perf_counter(), time.process_time()))
+
     try:
         t0 = time.perf_counter()
         run = run_fleet(
@@ -128,13 +135,20 @@ def timed_fleet(
             out,
             workers=workers,
             map_file=str(map_file),
+            progress=progress,
             on_cluster=lambda *_: up.append((time.perf_counter(), time.process_time())),
         )
-        t1, c1 = time.perf_counter(), time.process_time()
+        t1 = time.perf_counter()
     finally:
         shutil.rmtree(out, ignore_errors=True)
     assert not any(r["errors"] for r in run.results), [r["errors"] for r in run.results]
-    return t1 - t0, t1 - up[0][0], c1 - up[0][1], run.results
+    return {
+        "total": t1 - t0,
+        "running": last[-1][0] - up[0][0],
+        "shutdown": t1 - last[-1][0],
+        "driver_cpu": last[-1][1] - up[0][1],
+        "results": run.results,
+    }
 
 
 def per_bag(results: list[dict[str, Any]]) -> dict[str, float]:
@@ -206,13 +220,13 @@ def one_run(bags: list[Path], map_file: Path, bag_time: float) -> float:
     )
     rows = {}
     for workers in (1, 2):
-        total, running, driver_cpu, results = timed_fleet(bags, map_file, workers)
-        assert len(results) == n
-        rows[workers] = (total, running, driver_cpu)
-        cols[f"{workers} worker{'s' if workers > 1 else ''}"] = per_bag(results)
+        row = rows[workers] = timed_fleet(bags, map_file, workers)
+        assert len(row["results"]) == n
+        cols[f"{workers} worker{'s' if workers > 1 else ''}"] = per_bag(row["results"])
         print(
-            f"fleet, {workers} worker{'s' if workers > 1 else ' '}: {total:7.2f} s total, "
-            f"{running:7.2f} s once the cluster is up ({bag_time / running:6.1f}x real time)"
+            f"fleet, {workers} worker{'s' if workers > 1 else ' '}: {row['total']:7.2f} s total, "
+            f"{row['running']:7.2f} s from the cluster up to the last result "
+            f"({bag_time / row['running']:6.1f}x real time)"
         )
     names = list(cols)
     print("per bag, as each task measured itself:" + "".join(f"{k:>13s}" for k in names))
@@ -244,14 +258,18 @@ def one_run(bags: list[Path], map_file: Path, bag_time: float) -> float:
         f"processes {cols['serial']['total_cpu'] / cols['2 processes']['busiest_cpu']:.2f}x"
     )
     print(
-        "driver process (client, scheduler, nannies) once up: "
-        f"{1e3 * rows[1][2] / n:.0f} ms CPU per bag (1 worker), {1e3 * rows[2][2] / n:.0f} ms (2)"
+        "driver process (client, scheduler, nannies) while running: "
+        f"{1e3 * rows[1]['driver_cpu'] / n:.0f} ms CPU per bag (1 worker), "
+        f"{1e3 * rows[2]['driver_cpu'] / n:.0f} ms (2)"
     )
-    overhead = (rows[1][1] - serial) / n
+    overhead = (rows[1]["running"] - serial) / n
     print(
         f"overhead of Dask per bag (1 worker - serial, wall): {1e3 * overhead:+.0f} ms; "
-        f"cluster start-up {rows[1][0] - rows[1][1]:.1f} s (1 worker), "
-        f"{rows[2][0] - rows[2][1]:.1f} s (2 workers)"
+        "cluster start-up "
+        + ", ".join(f"{r['total'] - r['running'] - r['shutdown']:.1f} s" for r in rows.values())
+        + ", shutdown "
+        + ", ".join(f"{r['shutdown']:.1f} s" for r in rows.values())
+        + " (1, 2 workers)"
     )
     per_core = bag_time / n / w1  # bag seconds per CPU second of one worker
     print(
@@ -259,11 +277,12 @@ def one_run(bags: list[Path], map_file: Path, bag_time: float) -> float:
         f"{MILL_DAY_H / per_core:.1f} h on one worker core, {MILL_DAY_H / per_core / 8:.2f} h "
         "on 8 (if it scales)"
     )
-    print(f"2 workers vs 1 worker: {rows[1][1] / rows[2][1]:.2f}x once up")
-    speedup = serial / rows[2][1]
+    print(f"2 workers vs 1 worker: {rows[1]['running'] / rows[2]['running']:.2f}x while running")
+    speedup = serial / rows[2]["running"]
     print(
-        f"RESULT: 2 workers vs serial: {speedup:.2f}x once the cluster is up "
-        f"({serial / rows[2][0]:.2f}x with the start-up); goal >= {GOAL}x once up: "
+        f"RESULT: 2 workers vs serial: {speedup:.2f}x from the cluster up to the last result "
+        f"({serial / (rows[2]['running'] + rows[2]['shutdown']):.2f}x with the shutdown, "
+        f"{serial / rows[2]['total']:.2f}x with start-up and shutdown); goal >= {GOAL}x: "
         f"{'met' if speedup >= GOAL else 'NOT met'}"
     )
     return speedup
