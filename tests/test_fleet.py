@@ -286,6 +286,7 @@ def test_a_local_cluster_run_then_a_resumed_run_keeps_the_results_done(fleet, cl
     first = fleet_cli(*one, "--workers", "1", "--map", str(map_file), "--out", str(out), "--json")
     assert first.returncode == 0, first.stderr
     d1 = json.loads(first.stdout)
+    kept1 = json.loads((out / "fleet.json").read_text())  # everything, the tasks' costs too
     assert d1["scheduler"].startswith("tcp://127.0.0.1:") and d1["workers"] == 1
     assert "dashboard" in first.stderr
     # touch one bag: only that one is analysed again
@@ -298,6 +299,38 @@ def test_a_local_cluster_run_then_a_resumed_run_keeps_the_results_done(fleet, cl
     rows = (out / "fleet.csv").read_text().splitlines()
     assert rows[0].startswith("saw,shift,path") and len(rows) == 3
     assert "Fleet flutter report" in (out / "index.html").read_text()
+    # The local cluster's workers run without dask's MALLOC_TRIM_THRESHOLD_ (driver.py): with
+    # it every large array is a fresh mmap, 6000-8000 page faults for one of these bags
+    # against a few hundred in a plain process (the first bag of a worker also loads the map)
+    faults = [b["analysis_page_faults"] for b in kept1["bags"]]
+    if min(faults) >= 0:  # counted per thread (Linux)
+        serial = analyse_bag(one[1], str(map_file))["analysis_page_faults"]
+        assert min(faults) < max(3000, 3 * serial), (faults, serial)
+
+
+def test_the_worker_settings_for_a_cluster_are_those_of_the_local_cluster():
+    """docs/fleet-dask.yaml (for the workers of a cluster) holds the local cluster's
+    settings, and dask reads it to the same values."""
+    import dask
+    import yaml
+
+    from disk_flutter_ros.fleet.driver import LOCAL_CLUSTER_CONFIG
+
+    doc = yaml.safe_load((REPO / "docs" / "fleet-dask.yaml").read_text())
+    with dask.config.set(doc):
+        for key, value in LOCAL_CLUSTER_CONFIG.items():
+            assert dask.config.get(key) == value, key
+    flat = {}
+
+    def walk(prefix, node):
+        for k, v in node.items():
+            if isinstance(v, dict):
+                walk(f"{prefix}{k}.", v)
+            else:
+                flat[f"{prefix}{k}"] = v
+
+    walk("", doc)
+    assert flat == LOCAL_CLUSTER_CONFIG
 
 
 def test_fleet_without_dask_says_what_to_install(tmp_path, monkeypatch, capsys):

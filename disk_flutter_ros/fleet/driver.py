@@ -35,18 +35,20 @@ DASHBOARD_ADDRESS = "127.0.0.1:8787"
 
 Progress = Callable[[int, int], None]
 
-#: Dask settings of the local cluster, each for a cost measured on this project's bags
-#: (8 bags x 60 s, 2 probes at 10 kHz, a 2-core PC; CPU time per bag reported by the task
-#: itself, so the figures hold on a shared machine; ``benchmarks/bench_fleet.py``):
+#: Dask settings of the local cluster (and, for a cluster's workers, docs/fleet-dask.yaml),
+#: each for a cost measured on this project's bags (8 bags x 60 s, 2 probes at 10 kHz, a
+#: 2-core PC; CPU time per bag as the task reports it, the two compared runs at the same
+#: time so that they share the machine's other load; ``benchmarks/bench_fleet.py``):
 #:
 #: - ``MALLOC_TRIM_THRESHOLD_``: dask's nanny sets it to 65536 in every worker's environment
 #:   (to return freed memory to the OS). Setting it turns off glibc's adaptive mmap
 #:   threshold: every array over 128 kB (the spectra's FFT buffers: 4 x 10000 samples) is
-#:   then a fresh ``mmap``, zeroed page by page: 38 000 page faults and 0.10 s of system time
-#:   per bag instead of 700 and 0.01 s, and cold caches: 1.28 s of CPU per bag in a worker
-#:   against 0.98 s in a plain process; a plain process given the same variable costs the
-#:   same 1.21 s. ``None`` leaves glibc's defaults, as in ``disk-flutter replay``; the replay
-#:   streams the bag and its tables are bounded, so a worker's memory stays bounded anyway.
+#:   then a fresh ``mmap``, zeroed page by page: 38 000 page faults and 0.15 s of system time
+#:   per bag instead of 700-900 and 0.01 s, and cold caches: a worker took 22-27 % more CPU
+#:   per bag than a plain process beside it (1.94 s vs 1.52-1.59 s), 6-9 % more without the
+#:   variable; a plain process given the variable has the same 38 000 faults. ``None``
+#:   leaves glibc's defaults, as in ``disk-flutter replay``; the replay streams the bag and
+#:   its tables are bounded, so a worker's memory stays bounded anyway.
 #: - the event-loop health check every 20 ms (``admin.tick``), the system monitor every
 #:   500 ms and the memory monitor every 100 ms wake each worker, each nanny and the
 #:   scheduler: an idle worker took 27 ms of CPU per second and the driver process (client,
