@@ -25,9 +25,11 @@ the projected time of a mill-day (20 saws x 24 h of bags) per worker core.
 The machine's cores may be shared with other work: the wall figures are what this run
 measured; the CPU figures come from inside the tasks and hold on a shared machine (up to the
 slow-down of a core whose neighbour is busy); ``--repeat N`` repeats the timed runs and
-prints each run's ratio and their median.
+prints each run's ratio and their median; ``--before`` adds 2 workers with dask's own
+settings (the profiler off), as the fleet ran before ``driver.LOCAL_CLUSTER_CONFIG``.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_fleet.py [--duration-s 60]
+        [--repeat N] [--before]
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from disk_flutter_ros.fleet import driver  # noqa: E402
 from disk_flutter_ros.fleet.demo import simulate_fleet  # noqa: E402
 from disk_flutter_ros.fleet.driver import run_fleet  # noqa: E402
 from disk_flutter_ros.fleet.task import analyse_bag  # noqa: E402
@@ -181,6 +184,12 @@ def main() -> int:
     ap.add_argument("--shifts", type=int, default=2)
     ap.add_argument("--duration-s", type=float, default=60.0)
     ap.add_argument("--repeat", type=int, default=1, help="timed runs (each: all the modes)")
+    ap.add_argument(
+        "--before",
+        action="store_true",
+        help="also 2 workers with dask's defaults (profiler off), as before fleet/driver.py's "
+        "LOCAL_CLUSTER_CONFIG",
+    )
     args = ap.parse_args()
     limit_process()
     bags, map_file = fleet_bags(args.saws, args.shifts, args.duration_s)
@@ -195,7 +204,7 @@ def main() -> int:
     for rep in range(args.repeat):
         if args.repeat > 1:
             print(f"-- run {rep + 1} of {args.repeat}")
-        ratios.append(one_run(bags, map_file, bag_time))
+        ratios.append(one_run(bags, map_file, bag_time, args.before))
     if args.repeat > 1:
         med = statistics.median(ratios)
         print(
@@ -206,7 +215,22 @@ def main() -> int:
     return 0
 
 
-def one_run(bags: list[Path], map_file: Path, bag_time: float) -> float:
+def with_dask_defaults(bags: list[Path], map_file: Path, workers: int) -> dict[str, Any]:
+    """``timed_fleet`` with dask's own settings but the profiler off (the fleet before
+    LOCAL_CLUSTER_CONFIG). The nanny writes its pre-spawn variables (MALLOC_TRIM_THRESHOLD_)
+    into this process's environment too: put back as they were, or the later runs' worker
+    processes would inherit them."""
+    saved_config, saved_env = driver.LOCAL_CLUSTER_CONFIG, dict(os.environ)
+    driver.LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False}
+    try:
+        return timed_fleet(bags, map_file, workers)
+    finally:
+        driver.LOCAL_CLUSTER_CONFIG = saved_config
+        os.environ.clear()
+        os.environ.update(saved_env)
+
+
+def one_run(bags: list[Path], map_file: Path, bag_time: float, before: bool = False) -> float:
     """One timed run of every mode; prints it and returns the 2-worker speed-up."""
     n = len(bags)
     serial, serial_results = timed_serial(bags, map_file)
@@ -218,7 +242,7 @@ def one_run(bags: list[Path], map_file: Path, bag_time: float) -> float:
         f"2 plain processes (no Dask):    {plain:7.2f} s once up ({bag_time / plain:6.1f}x real "
         f"time): {serial / plain:.2f}x serial"
     )
-    rows = {}
+    rows: dict[int, dict[str, Any]] = {}
     for workers in (1, 2):
         row = rows[workers] = timed_fleet(bags, map_file, workers)
         assert len(row["results"]) == n
@@ -227,6 +251,14 @@ def one_run(bags: list[Path], map_file: Path, bag_time: float) -> float:
             f"fleet, {workers} worker{'s' if workers > 1 else ' '}: {row['total']:7.2f} s total, "
             f"{row['running']:7.2f} s from the cluster up to the last result "
             f"({bag_time / row['running']:6.1f}x real time)"
+        )
+    if before:
+        row = rows[0] = with_dask_defaults(bags, map_file, 2)
+        cols["2 w, before"] = per_bag(row["results"])
+        print(
+            f"fleet, 2 workers with dask's defaults (before): {row['total']:7.2f} s total, "
+            f"{row['running']:7.2f} s from the cluster up to the last result "
+            f"({serial / row['running']:.2f}x serial)"
         )
     names = list(cols)
     print("per bag, as each task measured itself:" + "".join(f"{k:>13s}" for k in names))
@@ -261,15 +293,15 @@ def one_run(bags: list[Path], map_file: Path, bag_time: float) -> float:
         "driver process (client, scheduler, nannies) while running: "
         f"{1e3 * rows[1]['driver_cpu'] / n:.0f} ms CPU per bag (1 worker), "
         f"{1e3 * rows[2]['driver_cpu'] / n:.0f} ms (2)"
+        + (f", {1e3 * rows[0]['driver_cpu'] / n:.0f} ms (2, before)" if 0 in rows else "")
     )
     overhead = (rows[1]["running"] - serial) / n
+    pair = (rows[1], rows[2])
+    starts = ", ".join(f"{r['total'] - r['running'] - r['shutdown']:.1f} s" for r in pair)
+    stops = ", ".join(f"{r['shutdown']:.1f} s" for r in pair)
     print(
         f"overhead of Dask per bag (1 worker - serial, wall): {1e3 * overhead:+.0f} ms; "
-        "cluster start-up "
-        + ", ".join(f"{r['total'] - r['running'] - r['shutdown']:.1f} s" for r in rows.values())
-        + ", shutdown "
-        + ", ".join(f"{r['shutdown']:.1f} s" for r in rows.values())
-        + " (1, 2 workers)"
+        f"cluster start-up {starts}, shutdown {stops} (1, 2 workers)"
     )
     per_core = bag_time / n / w1  # bag seconds per CPU second of one worker
     print(
