@@ -459,6 +459,70 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+#: How ``sensitivity`` prints each parameter's derivatives: column heading, the unit of
+#: the parameter per which they are shown, and its size in SI.
+_SENSITIVITY_COLUMNS = {
+    "rim_temperature_rise_k": ("rim dT", "K", 1.0),
+    "tensioning_eigenstrain": ("tension", "1e-4", 1e-4),
+    "youngs_modulus_pa": ("E", "GPa", 1e9),
+    "thickness_m": ("h", "0.1 mm", 1e-4),
+    "inner_traction_pa": ("p spline", "MPa", 1e6),
+    "outer_traction_pa": ("p rim", "MPa", 1e6),
+}
+
+
+def cmd_sensitivity(args: argparse.Namespace) -> int:
+    """Sensitivities of eigenvalues, critical speeds and zone edges to the saw's physical
+    parameters at one speed (solver/parameter_sensitivity.py)."""
+    from .mapcost import check_map_cost
+    from .solver.analysis import compute_map
+    from .solver.sensitivity_report import sensitivity_report
+
+    model = load_model(args)
+    if args.rpm > model.speed.max_speed_rpm:
+        raise UsageError(
+            f"--rpm {args.rpm:g}: above the disk's max speed {model.speed.max_speed_rpm:g} rpm"
+        )
+    check_map_cost(model)
+    report = sensitivity_report(compute_map(model), args.rpm, labels=unique_labels)
+    if args.json:
+        json.dump(report, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
+    names = list(report["parameters"])
+    cols = [(n, report["parameters"][n]["unit"], *_SENSITIVITY_COLUMNS[n]) for n in names]
+    out = sys.stdout
+    out.write(f"{model.name} at {args.rpm:g} rpm\n  parameters now:")
+    out.write(", ".join(f" {n} = {report['parameters'][n]['value']:.6g}" for n in names) + "\n")
+    head = "".join(f" {h:>11s}" for _, _, h, _, _ in cols)
+    per = "".join(f" {'/' + u:>11s}" for _, _, _, u, _ in cols)
+
+    def row(values: list[float | None]) -> str:
+        return "".join(
+            f" {v * c[4]:11.4g}" if v is not None else f" {'(range end)':>11s}"
+            for v, c in zip(values, cols, strict=True)
+        )
+
+    out.write(f"Eigenvalues: change of frequency (Hz)\n  {'mode':14s} {'freq Hz':>8s}{head}\n")
+    out.write(f"  {'':14s} {'':8s}{per}\n")
+    for e in [e for e in report["eigenvalues"] if e["freq_hz"] > 0][:12]:
+        vals = [e["per_parameter"][n][f"d_freq_hz_per_{u}"] for n, u, *_ in cols]
+        out.write(f"  {e['label']:14s} {e['freq_hz']:8.2f}{row(vals)}\n")
+    out.write(f"Critical speeds: change (rpm)\n  {'mode':14s} {'rpm':>8s}{head}\n")
+    for c in report["critical_speeds"]:
+        vals = [c["per_parameter"][n][f"d_rpm_per_{u}"] for n, u, *_ in cols]
+        mode = f"({c['n']},{c['s']})"
+        out.write(f"  {mode:14s} {c['rpm']:8.1f}{row(vals)}\n")
+    out.write(f"Flutter zone edges: change (rpm)\n  {'edge':14s} {'rpm':>8s}{head}\n")
+    for z in report["flutter_zones"]:
+        for edge in ("start", "end"):
+            vals = [z["per_parameter"][n][f"d_{edge}_rpm_per_{u}"] for n, u, *_ in cols]
+            out.write(f"  {edge:14s} {z[edge + '_rpm']:8.1f}{row(vals)}\n")
+    for w in report["warnings"]:
+        out.write(f"warning: {w}\n")
+    return 0
+
+
 def _map_for(args: argparse.Namespace, model: Any) -> Any:
     """The flutter map: --map FILE (checked against the disk) or computed for ``model``."""
     from .errors import MapError
@@ -501,11 +565,18 @@ def cmd_sim(args: argparse.Namespace) -> int:
                 "(speed.max_speed_rpm of the disk file)"
             )
     fmap = _map_for(args, model)
+    physics = model
+    if args.true_disk:
+        from .solver.diskfile import load_disk
+
+        physics = load_disk(args.true_disk)
     if profile is not None:
         scenario = None
         base = SimConfig()
     else:
-        scenario = build_scenario(args.scenario, fmap)
+        # the heating scenario heats the simulated saw (its truth is about that saw)
+        options = {"saw": physics} if args.scenario == "heating" else {}
+        scenario = build_scenario(args.scenario, fmap, **options)
         profile = scenario.profile
         base = scenario.sim_config(SimConfig())
     start_ns = 0
@@ -524,11 +595,6 @@ def cmd_sim(args: argparse.Namespace) -> int:
         from .sim import default_probes
 
         probes = default_probes(model)[: args.probes]
-    physics = model
-    if args.true_disk:
-        from .solver.diskfile import load_disk
-
-        physics = load_disk(args.true_disk)
     sim = Simulator(physics, probes=probes, config=config, seed=args.seed)
     name = scenario.name if scenario is not None else "profile"
     sys.stderr.write(
@@ -709,7 +775,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     for run in runs:
         fmap, source = _cached_replay_map(args, str(run[0]), maps)
         t0 = time.perf_counter()
-        result = replay(run, fmap, map_source=source)
+        result = replay(run, fmap, map_source=source, calibration=_replay_calibration(args, fmap))
         wall = time.perf_counter() - t0
         failed = failed or bool(result.errors)
         if args.report:
@@ -739,6 +805,24 @@ def cmd_replay(args: argparse.Namespace) -> int:
         json.dump(doc, sys.stdout, indent=1)
         sys.stdout.write("\n")
     return 1 if failed else 0
+
+
+def _replay_calibration(args: argparse.Namespace, fmap: Any) -> Any:
+    """``--calibrate-fit``: the live node's calibration, its jobs run at once in bag time."""
+    if not args.calibrate_fit:
+        return None
+    from .monitor import MonitorConfig
+    from .monitor.live_calibration import (
+        CalibrationSettings,
+        LiveCalibration,
+        parse_fit,
+        run_now,
+    )
+
+    settings = CalibrationSettings(
+        fit=parse_fit(args.calibrate_fit), spectrum_window_s=MonitorConfig().window_s
+    )
+    return LiveCalibration(fmap, settings, run_now)
 
 
 def _cached_replay_map(
@@ -792,6 +876,21 @@ def _print_replay(result: Any, wall: float, source: str) -> None:
     for topic, n in sorted(result.message_counts.items()):
         sys.stdout.write(
             f"  {printable(topic)}: {n['analysed']} of {n['present']} messages analysed\n"
+        )
+    cal = result.calibration
+    if cal is not None:
+        for h in cal["history"]:
+            est = ", ".join(
+                f"{k} {v['value']:.4g} +- {v['std']:.2g}" for k, v in h["estimates"].items()
+            )
+            zones = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in h["zones_rpm"]) or "none"
+            sys.stdout.write(f"  {h['t_s']:8.2f} s  calibrated: {est}; zones {zones} rpm\n")
+        final = cal["final"]
+        nominal = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in cal["nominal_zones_rpm"]) or "none"
+        zones = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in cal["zones_rpm"]) or "none"
+        sys.stdout.write(
+            f"  calibration: {final['state']} ({final['message']}), {final['fits']} fits; "
+            f"flutter zones nominal {nominal} rpm, at the end {zones} rpm\n"
         )
 
 
@@ -981,6 +1080,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_modes)
 
+    p = sub.add_parser(
+        "sensitivity",
+        help="sensitivities of eigenvalues, critical speeds and zone edges to the saw's "
+        "parameters (temperature, tensioning, E, h, edge loads)",
+    )
+    _add_disk_flags(p)
+    p.add_argument(
+        "--rpm", type=_type("--rpm", 0.0, 1e5), required=True, metavar="X", help="speed (rpm)"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_sensitivity)
+
     p = sub.add_parser("sim", help="the simulated saw: live on ROS topics or into a bag")
     _add_disk_flags(p)
     p.add_argument(
@@ -1041,6 +1152,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--disk", metavar="FILE", help="disk file to compute the map of")
     p.add_argument("--report", metavar="DIR", help="write an HTML report with figures")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument(
+        "--calibrate-fit",
+        metavar="NAME[,NAME...]",
+        help="calibrate as the live node does (calibrate:=true): fit these parameters to the "
+        "steady peaks as they come and move the zones (names as calibrate --fit)",
+    )
     p.add_argument(
         "--republish",
         action="store_true",
