@@ -85,6 +85,7 @@ SCENARIO_NAMES = (
     "critical-pass",
     "cutting",
     "saturating-flutter",
+    "heating",
 )
 
 # -- ROS names (relative topics live in the saw's namespace) ---------------------------------
@@ -98,5 +99,6 @@ PROBE_TOPIC = "probes"  # disk_flutter_msgs/ProbeFrame
 STATUS_TOPIC = "flutter_status"  # disk_flutter_msgs/FlutterStatus, latched
 SAFE_SPEED_TOPIC = "safe_speed"  # disk_flutter_msgs/SafeSpeed, latched
 SPECTRUM_TOPIC = "spectrum"  # disk_flutter_msgs/Spectrum (optional)
+CALIBRATION_TOPIC = "calibration"  # std_msgs/String (JSON), latched; with calibrate:=true
 DIAGNOSTICS_TOPIC = "/diagnostics"  # diagnostic_msgs/DiagnosticArray
 CLOCK_TOPIC = "/clock"  # rosgraph_msgs/Clock

@@ -35,6 +35,8 @@ INVALID: dict[str, list[object]] = {
     "probe_noise_rms_m": [-1e-9, math.inf],
     "probe_range_m": [0.0, -1.0, math.inf],
     "probe_faults": [[], (1,), (ProbeFault("p0", "melt", 1.0, 1.0),)],
+    "rim_heating_k": ["hot", ((1.0,),), ((1.0, 2.0), (0.5, 3.0)), ((0.0, 200.0),)],
+    "temperature_resolution_k": [-0.1, 11.0, math.nan],
 }
 
 

@@ -13,6 +13,8 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+import numpy as np
+
 from ..errors import ConfigError
 
 #: Kinds of probe fault: a NaN burst, a reading pegged at +probe_range_m, a frozen reading.
@@ -131,6 +133,13 @@ class SimConfig:
         probe_noise_rms_m: white probe noise, m RMS.
         probe_range_m: readings are clipped to +-this (full scale), m.
         probe_faults: scripted probe faults.
+    Heating (the saw warms up in the cut)
+        rim_heating_k: ((t_s, rise_k), ...), increasing times: the rim temperature rise
+            above the eye, K, piecewise linear in time (constant beyond the ends), in the
+            hot-rim shape T ((r - a) / (b - a))^2, added to the simulated disk's own
+            stresses. Empty: no heating. The monitor's model never sees it.
+        temperature_resolution_k: the block's heating is rounded to a multiple of this (so
+            eigen-decompositions are reused; 0: exact every block).
     """
 
     sample_rate_hz: float = 20000.0
@@ -156,9 +165,12 @@ class SimConfig:
     probe_noise_rms_m: float = 5e-7
     probe_range_m: float = 3e-3
     probe_faults: tuple[ProbeFault, ...] = ()
+    rim_heating_k: tuple[tuple[float, float], ...] = ()
+    temperature_resolution_k: float = 0.05
 
     def __post_init__(self) -> None:
         p = "sim."
+        self._check_heating(p)
         fs = _real(p + "sample_rate_hz", self.sample_rate_hz)
         _require(p + "sample_rate_hz", fs, 1e3 <= fs <= 1e5, "must be in [1000, 100000] Hz")
         _int(p + "samples_per_frame", self.samples_per_frame, 1, 10_000_000)
@@ -217,6 +229,35 @@ class SimConfig:
                 raise ConfigError(f"{p}probe_faults[{i}]", fault, "must be a ProbeFault")
             fault.validate(f"{p}probe_faults[{i}]")
 
+    def _check_heating(self, p: str) -> None:
+        raw = self.rim_heating_k
+        if not isinstance(raw, list | tuple):
+            raise ConfigError(p + "rim_heating_k", raw, "must be a list of [t_s, rise_k] pairs")
+        points: list[tuple[float, float]] = []
+        for i, pt in enumerate(raw):
+            if not isinstance(pt, list | tuple) or len(pt) != 2:
+                raise ConfigError(f"{p}rim_heating_k[{i}]", pt, "must be a pair [t_s, rise_k]")
+            t = _real(f"{p}rim_heating_k[{i}][0]", pt[0])
+            k = _real(f"{p}rim_heating_k[{i}][1]", pt[1])
+            _require(f"{p}rim_heating_k[{i}][1]", k, abs(k) <= 100.0, "must be within +-100 K")
+            if points and t <= points[-1][0]:
+                raise ConfigError(f"{p}rim_heating_k[{i}][0]", t, "times must be increasing")
+            points.append((t, k))
+        object.__setattr__(self, "rim_heating_k", tuple(points))
+        v = _real(p + "temperature_resolution_k", self.temperature_resolution_k)
+        _require(p + "temperature_resolution_k", v, 0 <= v <= 10, "must be in [0, 10] K")
+
+    def heating_at(self, t_s: Any) -> Any:
+        """The rim heating (K) at times ``t_s`` (s, array), rounded to
+        ``temperature_resolution_k``; zeros without heating."""
+        t = np.asarray(t_s, dtype=float)
+        if not self.rim_heating_k:
+            return np.zeros_like(t)
+        ts, ks = zip(*self.rim_heating_k, strict=True)
+        k = np.interp(t, ts, ks)
+        q = self.temperature_resolution_k
+        return np.round(k / q) * q if q > 0 else k
+
     # -- derived ---------------------------------------------------------------------------
     @property
     def block_samples(self) -> int:
@@ -238,6 +279,7 @@ class SimConfig:
     def to_dict(self) -> dict[str, Any]:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
         d["probe_faults"] = [f.to_dict() for f in self.probe_faults]
+        d["rim_heating_k"] = [list(pt) for pt in self.rim_heating_k]
         return d
 
     @classmethod

@@ -21,6 +21,10 @@ saturating-flutter   the run-up through the first zone with probes whose range i
                      ``range_fraction`` of the flutter's limit-cycle amplitude: the flutter
                      saturates them (an amplitude beyond their range, not a sensor fault).
 cutting              the steady-stable speed with a cutting episode (compressive rim load).
+heating              a long cut in which the rim heats up (``rise_k`` above the eye, the
+                     hot-rim shape): the zones move down through the operating speed,
+                     which the nominal map calls stable (the monitor's map stays nominal;
+                     the truth is the heated saw's).
 ==================== ========================================================================
 
 Each :class:`Scenario` carries its profile, the SimConfig changes it needs
@@ -41,11 +45,17 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..solver.analysis import compute_map
+from ..solver.eigen import rad_s_from_rpm, zero_mode_tolerance
 from ..solver.flutter_map import FlutterMap, SpeedWindow
+from ..solver.model import DiskModel
+from ..solver.prestress import Thermal, hot_rim
+from ..solver.system import DiskSystem, assemble
 from ..solver.zones import Zone
 from .config import ProbeFault, SimConfig
+from .integrator import state_matrix
 from .profile import Segment, SpeedProfile
-from .simulator import RunLog
+from .simulator import RunLog, heating_stiffness
 from .truth import expected_timeline
 
 #: Margins (rpm) of the ground truth: approaching a zone, at a critical speed.
@@ -85,14 +95,20 @@ class Scenario:
     approach_margin_rpm: float = APPROACH_MARGIN_RPM
     critical_margin_rpm: float = CRITICAL_MARGIN_RPM
     probe_range_m: Callable[[SimConfig], float] | None = None
+    heating: HeatingPlan | None = None
 
     def sim_config(self, base: SimConfig | None = None) -> SimConfig:
         """``base`` (default SimConfig()) with this scenario's faults, drive and probe range."""
         base = base if base is not None else SimConfig()
         lock = self.lock_in_amplitude_m(base) if self.lock_in_amplitude_m else None
         rng = self.probe_range_m(base) if self.probe_range_m else base.probe_range_m
+        heat = self.heating.rim_heating_k if self.heating is not None else base.rim_heating_k
         return dataclasses.replace(
-            base, probe_faults=self.probe_faults, lock_in_amplitude_m=lock, probe_range_m=rng
+            base,
+            probe_faults=self.probe_faults,
+            lock_in_amplitude_m=lock,
+            probe_range_m=rng,
+            rim_heating_k=heat,
         )
 
     # -- ground truth ----------------------------------------------------------------------
@@ -164,16 +180,23 @@ class Scenario:
         )
         lo, hi = float(np.min(v)), float(np.max(v))
         crit = [c.to_dict() for c in self.flutter_map.critical_speeds if lo <= c.rpm <= hi]
+        zones = [z.to_dict() for z in self.zones_crossed(lo, hi)]
+        extra_truth: dict[str, Any] = {}
+        if self.heating is not None:
+            events = self.heating.events()
+            zones = [self.heating.hot_zone.to_dict()]
+            extra_truth = {"heating": self.heating.to_dict()}
         return {
             "scenario": self.name,
             "description": self.description,
             "profile": self.profile.to_text(),
             "duration_s": self.profile.duration_s,
             "events": events,
-            "zones_crossed": [z.to_dict() for z in self.zones_crossed(lo, hi)],
+            "zones_crossed": zones,
             "critical_speeds_crossed": crit,
             "probe_faults": [f.to_dict() for f in self.probe_faults],
             "source": source,
+            **extra_truth,
         }
 
 
@@ -497,6 +520,181 @@ def saturating_flutter(
     )
 
 
+@dataclass(frozen=True)
+class HeatingPlan:
+    """The truth of the heating scenario (the heated saw, not the monitor's model).
+
+    Attributes
+    ----------
+    rim_heating_k : tuple of (t_s, rise_k)
+        The rim temperature rise over time (SimConfig.rim_heating_k).
+    speed_rpm : float
+        The operating speed (held throughout).
+    onset_s, onset_k : float
+        When, and at what rim rise, the saw at ``speed_rpm`` turns unstable (its largest
+        growth rate crosses 0; NaN if it never does).
+    hot_zone : Zone
+        The heated saw's zone around ``speed_rpm`` at the final rise.
+    nominal_distance_rpm : float
+        How far the nominal map puts ``speed_rpm`` from its nearest zone.
+    """
+
+    rim_heating_k: tuple[tuple[float, float], ...]
+    speed_rpm: float
+    onset_s: float
+    onset_k: float
+    hot_zone: Zone
+    nominal_distance_rpm: float
+
+    def events(self) -> list[dict[str, Any]]:
+        first = {
+            "t_s": 0.0,
+            "expected_state": "OK",
+            "speed_rpm": self.speed_rpm,
+            "note": f"cutting at {self.speed_rpm:.0f} rpm, cold rim: stable "
+            f"({self.nominal_distance_rpm:.0f} rpm below the nominal zone)",
+        }
+        if not math.isfinite(self.onset_s):
+            return [first]
+        z = self.hot_zone
+        return [
+            first,
+            {
+                "t_s": self.onset_s,
+                "expected_state": "FLUTTER",
+                "speed_rpm": self.speed_rpm,
+                "note": f"the rim is {self.onset_k:.2f} K above the eye: the heated saw's zone "
+                f"{'+'.join(z.modes)} ({z.start_rpm:.0f}-{z.end_rpm:.0f} rpm when fully "
+                f"hot) has moved down onto {self.speed_rpm:.0f} rpm",
+            },
+        ]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "rim_heating_k": [list(p) for p in self.rim_heating_k],
+            "speed_rpm": self.speed_rpm,
+            "onset_s": self.onset_s if math.isfinite(self.onset_s) else None,
+            "onset_k": self.onset_k if math.isfinite(self.onset_k) else None,
+            "hot_zone": self.hot_zone.to_dict(),
+            "nominal_distance_rpm": self.nominal_distance_rpm,
+        }
+
+
+def heated_model(model: DiskModel, rise_k: float) -> DiskModel:
+    """``model`` with its rim ``rise_k`` hotter (hot-rim shape, added to its own [thermal]
+    profile; the sum of two piecewise-linear profiles on the union of their radii)."""
+    g = model.geometry
+    hot = hot_rim(g.inner_radius_m, g.outer_radius_m, rise_k)
+    own = model.thermal
+    if own is None:
+        return dataclasses.replace(model, thermal=hot)
+    radii = sorted(set(own.radii_m) | set(hot.radii_m))
+    ratio = hot.expansion_coefficient_1_k / own.expansion_coefficient_1_k
+    total = own.temperature_k(radii) + ratio * hot.temperature_k(radii)
+    return dataclasses.replace(
+        model,
+        thermal=Thermal(tuple(radii), tuple(total.tolist()), own.expansion_coefficient_1_k),
+    )
+
+
+def _growth_at(system: DiskSystem, k_heat: np.ndarray, rpm: float, rise_k: float) -> float:
+    """Largest growth rate (1/s) of the flexible eigenvalues at ``rpm`` with the rim
+    ``rise_k`` K hotter (exactly what the simulator integrates)."""
+    A = state_matrix(system, rad_s_from_rpm(rpm))
+    m = system.size
+    A[m:, :m] -= rise_k * k_heat
+    lam = np.linalg.eigvals(A)
+    tol = zero_mode_tolerance(system)
+    return float(lam.real[np.abs(lam) > tol].max(initial=-np.inf))
+
+
+def heating(
+    fm: FlutterMap,
+    rise_k: float = 3.0,
+    idle_s: float = 4.0,
+    heat_s: float = 16.0,
+    hot_s: float = 20.0,
+    margin_rpm: float = 60.0,
+    saw: DiskModel | None = None,
+) -> Scenario:
+    """A long cut at one speed during which the rim heats up by ``rise_k`` K.
+
+    The operating speed is the peak of the first flutter zone of the saw heated by
+    ``rise_k`` (the hot-rim shape on top of the saw's own stresses), which the model's
+    map must place at least ``margin_rpm`` from every zone (it calls it stable). The
+    profile: ``idle_s`` s idling, then a cut (no rim traction, the cutting force only) in
+    which the rim warms linearly to ``rise_k`` over ``heat_s`` s and stays hot for
+    ``hot_s`` s. The monitor's model (and the bag's disk model) stays the nominal one;
+    the ground truth has the heated saw: the heating, when the saw turns unstable, and its
+    zone.
+
+    Parameters
+    ----------
+    fm : FlutterMap
+        The model's map.
+    rise_k : float
+        Final rim temperature rise above the eye, K (> 0).
+    idle_s, heat_s, hot_s : float
+        Durations, s.
+    margin_rpm : float
+        Least distance (rpm) the model's map must put the operating speed from its zones.
+    saw : DiskModel, optional
+        The simulated saw (``sim --true-disk``) if it is not the model: the heating and the
+        truth are about it.
+    """
+    if not (isinstance(rise_k, int | float) and 0 < rise_k <= 20):
+        raise ConfigError("rise_k", rise_k, "must be in (0, 20] K")
+    model = fm.model if saw is None else saw
+    hot_map = compute_map(heated_model(model, rise_k), max_rpm=fm.max_rpm)
+    if hot_map.warnings and "statically unstable" in hot_map.warnings[0]:
+        raise ConfigError("rise_k", rise_k, "buckles the saw at rest: choose a smaller rise")
+    if not hot_map.flutter_zones:
+        raise ConfigError("scenario heating", rise_k, "the heated saw has no flutter zone")
+    zone = min(hot_map.flutter_zones, key=lambda z: z.start_rpm)
+    speed = float(zone.peak_rpm)
+    near, dist = fm.nearest_zone(speed)
+    if near is None or dist < margin_rpm:
+        raise ConfigError(
+            "scenario heating",
+            rise_k,
+            f"the heated zone's peak {speed:.0f} rpm lies within {margin_rpm:g} rpm of a zone "
+            "of the model's own map: choose another rise",
+        )
+    t_hot = idle_s + heat_s
+    plan_k = ((idle_s, 0.0), (t_hot, float(rise_k)))
+    # the truth: at which rim rise the saw at the operating speed turns unstable
+    system = assemble(model)
+    k_heat = heating_stiffness(system)
+    onset_k = onset_s = math.nan
+    if _growth_at(system, k_heat, speed, 0.0) < 0 < _growth_at(system, k_heat, speed, rise_k):
+        lo, hi = 0.0, float(rise_k)
+        while hi - lo > 1e-3:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _growth_at(system, k_heat, speed, mid) < 0 else (lo, mid)
+        onset_k = 0.5 * (lo + hi)
+        onset_s = idle_s + heat_s * onset_k / rise_k
+    plan = HeatingPlan(plan_k, speed, onset_s, onset_k, zone, float(dist))
+    profile = SpeedProfile(
+        tuple(
+            seg
+            for seg in (
+                Segment("hold", idle_s, speed, speed),
+                Segment("cut", heat_s + hot_s, speed, speed, 0.0),
+            )
+            if seg.duration_s > 0
+        )
+    )
+    return Scenario(
+        "heating",
+        f"cutting at {speed:.0f} rpm ({dist:.0f} rpm from the model's nearest zone) while the "
+        f"rim heats up by {rise_k:g} K over {heat_s:g} s: the heated saw's zone "
+        f"{zone.start_rpm:.0f}-{zone.end_rpm:.0f} rpm moves down onto the operating speed",
+        profile,
+        fm,
+        heating=plan,
+    )
+
+
 SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "runup-through-zone": runup_through_zone,
     "steady-stable": steady_stable,
@@ -505,6 +703,7 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "critical-pass": critical_pass,
     "cutting": cutting,
     "saturating-flutter": saturating_flutter,
+    "heating": heating,
 }
 
 

@@ -8,8 +8,10 @@ Physics per block of ``SimConfig.block_duration_s`` (see :mod:`.integrator`):
    a weak drive, flutter can hold it back.
 2. The block is integrated at one constant speed: the mid-block achieved speed, rounded
    to ``speed_resolution_rpm`` while the speed changes (exact when it does not), with
-   the cutting traction of a ``cut`` segment added to the outer edge. The modal basis
-   (eigen-decomposition) is cached per (speed, traction) (least recently used dropped
+   the cutting traction of a ``cut`` segment added to the outer edge, and the rim heating
+   of ``SimConfig.rim_heating_k`` at mid-block (rounded to ``temperature_resolution_k``)
+   added as the hot-rim eigenstrain stiffness (linear in the temperature). The modal basis
+   (eigen-decomposition) is cached per (speed, traction, heating) (least recently used dropped
    beyond ``eigen_cache_size``); when it changes, the physical state x = [q, q'] carries
    over exactly (projected on the new kept modes). The rounding makes the block speed at
    most speed_resolution_rpm / 2 off: at the default 10 rpm, a frequency error below
@@ -36,6 +38,7 @@ children (the forces; the probe noise), so a seed gives the same bytes every run
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import os
@@ -50,6 +53,7 @@ import numpy.typing as npt
 
 from ..solver.eigen import rad_s_from_rpm
 from ..solver.model import DiskModel
+from ..solver.prestress import hot_rim
 from ..solver.system import DiskSystem, assemble
 from ..threads import blas_limited
 from .config import SimConfig
@@ -80,8 +84,9 @@ NONLINEAR_MIN_RATE_1_S = 1e-3
 #: (about 1 MB each for the default disk), on top of the ``eigen_cache_size`` cached ones.
 PREFETCH_AHEAD = 8
 
-#: (block speed rpm, extra outer traction Pa): what a block's linear system depends on.
-CacheKey = tuple[float, float]
+#: (block speed rpm, extra outer traction Pa, rim heating K): what a block's linear system
+#: depends on.
+CacheKey = tuple[float, float, float]
 
 
 def _cpus() -> int:
@@ -224,6 +229,16 @@ def landau_decay_1_s(
     return np.log1p(beta * amplitude_m * amplitude_m * g) / two_t
 
 
+def heating_stiffness(system: DiskSystem) -> FloatArray:
+    """d K / d(rim temperature rise) (per K) of the hot-rim shape T ((r - a)/(b - a))^2 on
+    ``system``'s basis: eigenstrain stresses are linear in the temperature, so a rim heated
+    by T adds T times this to the stiffness, on top of the model's own stresses."""
+    g = system.model.geometry
+    unit = hot_rim(g.inner_radius_m, g.outer_radius_m, 1.0)
+    model = dataclasses.replace(system.model, thermal=unit, tensioning=(), guides=())
+    return assemble(model, basis=system.basis).k_prestress
+
+
 class Simulator:
     """A simulated guided splined saw with displacement probes.
 
@@ -288,14 +303,19 @@ class Simulator:
         )
         self._rim_shapes = rim_matrix(self.system)
         self._max_freq_hz = min(cfg.mode_cutoff_hz, cfg.sample_rate_hz / 2)
+        #: d K / d(rim temperature rise) per K of the hot-rim shape (None: no heating).
+        self._k_heat = heating_stiffness(self.system) if cfg.rim_heating_k else None
         self._cache: OrderedDict[CacheKey, _Entry] = OrderedDict()
         self.prefetch = bool(prefetch) and _cpus() > 1
         self.last_run = RunLog()
 
     # -- modal bases -----------------------------------------------------------------------
-    def basis(self, speed_rpm: float, traction_pa: float = 0.0) -> ModalBasis:
-        """The (cached) kept eigenmodes at ``speed_rpm`` with an extra outer traction (Pa)."""
-        return self._entry((float(speed_rpm), float(traction_pa))).basis
+    def basis(
+        self, speed_rpm: float, traction_pa: float = 0.0, heating_k: float = 0.0
+    ) -> ModalBasis:
+        """The (cached) kept eigenmodes at ``speed_rpm`` with an extra outer traction (Pa)
+        and rim heating (K, hot-rim shape; needs ``rim_heating_k`` in the config)."""
+        return self._entry((float(speed_rpm), float(traction_pa), float(heating_k))).basis
 
     def _entry(self, key: CacheKey, ahead: _Prefetcher | None = None) -> _Entry:
         """The cached basis and propagator of ``key``: from the cache (least recently used
@@ -317,12 +337,12 @@ class Simulator:
         """Eigen-decomposition (nudged off an exceptional point) and propagator of ``key``.
 
         Reads only the immutable set-up, so the prefetch thread may run it."""
-        best = self._solve(key[0], key[1])
+        best = self._solve(*key)
         solves = 1
         for nudge in NUDGE_RPM:
             if best.condition <= CONDITION_LIMIT:
                 break
-            trial = self._solve(key[0] + nudge, key[1])
+            trial = self._solve(key[0] + nudge, key[1], key[2])
             solves += 1
             if trial.condition < best.condition:
                 best = trial
@@ -331,8 +351,13 @@ class Simulator:
         prop = BlockPropagator(best, 1.0 / cfg.sample_rate_hz, hold, cfg.block_samples // hold)
         return _Entry(best, prop, solves)
 
-    def _solve(self, speed_rpm: float, traction_pa: float) -> ModalBasis:
+    def _solve(self, speed_rpm: float, traction_pa: float, heating_k: float = 0.0) -> ModalBasis:
         A = state_matrix(self.system, rad_s_from_rpm(speed_rpm), traction_pa)
+        if heating_k != 0.0:
+            if self._k_heat is None:
+                raise ValueError("rim heating needs SimConfig.rim_heating_k")
+            m = self.system.size
+            A[m:, :m] -= heating_k * self._k_heat
         return modal_basis(
             A, self._input_shapes, self._output_shapes, self._rim_shapes, self._max_freq_hz
         )
@@ -388,6 +413,7 @@ class Simulator:
         command = profile.speed_rpm(np.append(starts, total) * dt).tolist()
         mids = 0.5 * (starts + np.append(starts[1:], total)) * dt
         tractions = profile.traction_pa(mids).tolist()
+        heating = self.config.heating_at(mids).tolist()
         cutting = profile.cutting(mids).tolist()
         tau_full: FloatArray = np.arange(block, dtype=np.float64) * dt
 
@@ -395,13 +421,13 @@ class Simulator:
         if self.prefetch:
             # the block keys if the achieved speed follows the command (a strong drive)
             speeds = [self._block_speed(a, b) for a, b in itertools.pairwise(command)]
-            plan = dict.fromkeys(zip(speeds, tractions, strict=True))
+            plan = dict.fromkeys(zip(speeds, tractions, heating, strict=True))
             keys = [k for k in plan if k not in self._cache]
             if len(keys) > 1:  # the first one is computed here meanwhile
                 ahead = _Prefetcher(self._compute, keys, PREFETCH_AHEAD, start=1)
         try:
             yield from self._blocks(
-                profile, starts, command, tractions, cutting, tau_full, ahead, log
+                profile, starts, command, tractions, heating, cutting, tau_full, ahead, log
             )
         finally:
             if ahead is not None:
@@ -413,6 +439,7 @@ class Simulator:
         starts: npt.NDArray[np.int64],
         command: list[float],
         tractions: list[float],
+        heating: list[float],
         cutting: list[bool],
         tau_full: FloatArray,
         ahead: _Prefetcher | None,
@@ -462,7 +489,7 @@ class Simulator:
             cfg.drive_catch_up_rpm_s,
         )
 
-        key: tuple[float, float] | None = None
+        key: CacheKey | None = None
         sigma = np.zeros(0)  # growth rates of the basis' modes, 1/s
         sigma_max = 0.0  # the largest, >= 0
         basis: ModalBasis | None = None
@@ -511,7 +538,7 @@ class Simulator:
                 )
                 next_speed = j_hi + 1
             # 2. the block's linear system
-            new_key = (self._block_speed(s0, s1), tractions[ib])
+            new_key = (self._block_speed(s0, s1), tractions[ib], heating[ib])
             if new_key != key:
                 entry = self._entry(new_key, ahead)
                 new_basis = entry.basis
