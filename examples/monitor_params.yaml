@@ -10,6 +10,10 @@
     diagnostics_rate_hz: 2.0
     publish_spectrum: false
     float64_speed: false   # also accept std_msgs/Float64 rpm on spindle_speed_rpm
+    calibrate: false       # live calibration: fit the disk model to the saw's spectra, move the zones
+    calibrate_fit: rim_temperature_rise_k   # comma-separated, as disk-flutter calibrate --fit
+    calibrate_window_s: 5.0                 # peaks of the last seconds of steady running are fitted
+    calibrate_interval_s: 2.0               # fewest seconds between two fits
     monitor:
       window_s: 2.0
       segment_s: 1.0

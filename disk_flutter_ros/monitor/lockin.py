@@ -99,6 +99,13 @@ class LockInDetector:
         self._dominant.clear()
         self._locked = None
 
+    def with_zones(self, zones: Sequence[Zone]) -> LockInDetector:
+        """A detector of other zones (a calibrated map) that keeps this one's history of
+        dominant frequencies, so a lock-in under way is not forgotten."""
+        new = LockInDetector(self._cfg, zones)
+        new._dominant = self._dominant
+        return new
+
     def add(self, stamp_ns: int, freq_hz: float) -> None:
         """Record the dominant vibration frequency (Hz; NaN for none) at data time (ns)."""
         last = self._dominant.last()

@@ -201,6 +201,19 @@ class Monitor:
     def flutter_map(self) -> FlutterMap:
         return self._map
 
+    def use_map(self, fmap: FlutterMap) -> None:
+        """Run on ``fmap`` from now on (a calibrated map of the same saw): its zones, lines,
+        stable windows and lock-in bands; the buffers, spectra, faults, the alarm state and
+        the lock-in history are kept (the next update judges the same data against the new
+        map)."""
+        if not isinstance(fmap, FlutterMap):
+            raise TypeError(f"fmap must be a FlutterMap, not {type(fmap).__name__}")
+        self._map = fmap
+        self._windows = stable_windows(fmap, self._cfg)
+        self._lockin = self._lockin.with_zones(fmap.zones)
+        self._rec_cache = None
+        self._lines_cache = (math.nan, _NO_LINES)
+
     @property
     def transitions(self) -> int:
         """Number of state changes so far."""

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..bag import PROJECT_METADATA, BagError, BagReader
 from ..monitor import Assessment, Monitor, MonitorConfig
+from ..monitor.live_calibration import LiveCalibration
 from ..solver.flutter_map import FlutterMap
 from ..threads import blas_limited
 from ..vocabulary import PROBE_TOPIC, SPEED_RPM_TOPIC, SPEED_TOPIC, State
@@ -105,6 +106,9 @@ class ReplayResult:
     gaps: list[dict[str, float]] = field(default_factory=list)
     #: Largest amplitude (m) of the dominant component seen (NaN: none).
     peak_amplitude_m: float = math.nan
+    #: With live calibration: {"history": [status at each change of map], "final": status,
+    #: "nominal_zones", "zones"} (None: the replay ran on its map only).
+    calibration: dict[str, Any] | None = None
 
     def state_sequence(self) -> list[str]:
         return [e["state"] for e in self.events]
@@ -122,6 +126,7 @@ class ReplayResult:
             "message_counts": self.message_counts,
             "errors": self.errors,
             "gaps": self.gaps,
+            **({} if self.calibration is None else {"calibration": self.calibration}),
         }
 
 
@@ -396,9 +401,12 @@ def replay(
     update_period_s: float = 0.1,
     map_source: str = "",
     observer: Callable[[Assessment], None] | None = None,
+    calibration: LiveCalibration | None = None,
 ) -> ReplayResult:
     """Replay ``bags`` (in order) through a Monitor on ``fmap``; ``observer`` (if given)
-    sees every Assessment as it is made (e.g. the calibration's peak collector)."""
+    sees every Assessment as it is made (e.g. the calibration's peak collector);
+    ``calibration`` (if given, made on ``fmap``) calibrates as the live node does, and the
+    Monitor moves to each map it adopts."""
     monitor = Monitor(fmap, config)
     result = ReplayResult(bags=[str(b) for b in bags], map_source=map_source)
     period = round(update_period_s * NS)
@@ -443,6 +451,11 @@ def replay(
                         collector.add(assessment)
                         if observer is not None:
                             observer(assessment)
+                        if calibration is not None:
+                            calibration.observe(assessment)
+                            new_map = calibration.poll(next_update)
+                            if new_map is not None:
+                                monitor.use_map(new_map)
                         next_update += period
                 t_last = log_ns
                 if t_min is None or log_ns < t_min:
@@ -510,6 +523,15 @@ def replay(
         # One last update just after the final message, so its data is assessed.
         collector.add(monitor.update(max(next_update, t_last)))
         collector.finish(t_last)
+        if calibration is not None:
+            final = calibration.status().to_dict()
+            history = [{**h, "t_s": collector.t(h["stamp_ns"])} for h in calibration.history]
+            result.calibration = {
+                "history": history,
+                "final": final,
+                "nominal_zones_rpm": final["nominal_zones_rpm"],
+                "zones_rpm": final["zones_rpm"],
+            }
         # the span of the log times (a bag written backwards has no negative duration)
         if t_min is not None and t_max is not None:
             result.duration_s = (t_max - t_min) / NS

@@ -56,6 +56,7 @@ from ..vocabulary import (
     map_id,
 )
 from . import convert, params, qos
+from .calibration_hook import CalibrationHook
 from .input_health import NS_PER_S, InputHealth
 
 
@@ -131,6 +132,7 @@ class MonitorNode(Node):
         self._subscribe(ProbeFrame, PROBE_TOPIC, self._on_probe, qos.PROBE_INPUT, batch=PROBE_BATCH)
         if self.cfg.float64_speed:
             self._subscribe(Float64, SPEED_RPM_TOPIC, self._on_speed_f64, qos.SENSOR)
+        self.calibration = CalibrationHook(self, monitor_cfg)  # calibrate:=true (issue 12)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.timer = self.create_timer(1.0 / self.cfg.update_rate_hz, self._on_timer)
         self.diag_name = f"{self.get_fully_qualified_name()}: flutter"
@@ -248,6 +250,7 @@ class MonitorNode(Node):
         try:
             a = self.monitor.update(now)
             self.publish(a, now)
+            self.calibration.step(a, now)
         except Exception as exc:  # never let a publication error stop the node
             self._error("update", exc)
         sim_time = bool(getattr(self.get_clock(), "ros_time_is_active", False))
@@ -305,6 +308,7 @@ class MonitorNode(Node):
                 throttle_duration_sec=5.0,
             )
         extra = {**health, "other_status_publishers": others or "none"}
+        extra.update(self.calibration.key_values())
         st.values = [*st.values, *(KeyValue(key=k, value=v) for k, v in extra.items())]
         return arr
 
@@ -326,6 +330,10 @@ class MonitorNode(Node):
             names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
             self._other_publishers = f"{len(infos)} publishers ({', '.join(names)})"
         return self._other_publishers
+
+    def destroy_node(self) -> None:
+        self.calibration.close()
+        super().destroy_node()
 
     # -- run-time parameters ------------------------------------------------------------
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:

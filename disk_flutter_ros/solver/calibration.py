@@ -34,10 +34,11 @@ import scipy.optimize
 
 from ..errors import ConfigError, SolverError
 from ..threads import blas_limited
+from .basis import PlateBasis, build_basis
 from .eigen import rad_s_from_rpm, zero_mode_tolerance
 from .model import DiskModel
 from .prestress import hot_rim
-from .system import assemble
+from .system import DiskSystem, assemble
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -163,13 +164,44 @@ def with_parameter(model: DiskModel, name: str, value: float) -> DiskModel:
     raise ConfigError("--fit", name, f"unknown parameter (known: {', '.join(PARAMETERS)})")
 
 
-def model_frequencies(model: DiskModel, speeds_rpm: Sequence[float]) -> list[FloatArray]:
-    """Sorted space-fixed eigenfrequencies (Hz, > 0) of ``model`` at each speed (rpm)."""
+#: Parameters the stiffness is exactly linear in (eigenstrain stresses scale with them):
+#: a fit of these alone moves K by sum (x - x0) dK/dx on the model's own matrices, with no
+#: re-assembly (about 4x fewer operations per evaluation, the same frequencies to
+#: round-off).
+LINEAR_PARAMETERS = frozenset({"rim_temperature_rise_k", "tensioning_eigenstrain"})
+
+
+def _linear_stiffness(
+    model: DiskModel, names: Sequence[str]
+) -> tuple[DiskSystem, list[FloatArray]]:
+    """The assembled ``model`` and dK/dx of each of ``names`` (all in LINEAR_PARAMETERS)."""
+    from .parameter_sensitivity import parameter_derivative  # it imports this module
+
     system = assemble(model)
+    return system, [parameter_derivative(system, n).d_stiffness for n in names]
+
+
+def model_frequencies(
+    model: DiskModel, speeds_rpm: Sequence[float], basis: PlateBasis | None = None
+) -> list[FloatArray]:
+    """Sorted space-fixed eigenfrequencies (Hz, > 0) of ``model`` at each speed (rpm);
+    ``basis``: the free-plate basis of ``model`` if at hand (it depends on the geometry,
+    the material and the discretisation only, not on the stresses)."""
+    return _frequencies(assemble(model, basis=basis), speeds_rpm)
+
+
+def _frequencies(
+    system: DiskSystem, speeds_rpm: Sequence[float], d_stiffness: FloatArray | None = None
+) -> list[FloatArray]:
+    """model_frequencies of ``system`` with its stiffness plus ``d_stiffness``."""
     tol = zero_mode_tolerance(system)
+    m = system.size
     out = []
     for rpm in speeds_rpm:
-        lam = np.linalg.eigvals(system.state_matrix(rad_s_from_rpm(float(rpm))))
+        A = system.state_matrix(rad_s_from_rpm(float(rpm)))
+        if d_stiffness is not None:
+            A[m:, :m] -= d_stiffness
+        lam = np.linalg.eigvals(A)
         if not np.all(np.isfinite(lam)):
             raise SolverError(f"non-finite eigenvalues at {rpm:g} rpm")
         w = lam.imag[lam.imag > tol]
@@ -230,6 +262,7 @@ def calibrate(
     fit: Sequence[str],
     resolution_hz: float = 1.0,
     progress: Callable[[int], None] | None = None,
+    tolerance: float = 1e-8,
 ) -> CalibrationResult:
     """Fit the parameters ``fit`` of ``model`` to ``observations``.
 
@@ -246,6 +279,9 @@ def calibrate(
         residual above which the model is said not to fit.
     progress : callable, optional
         Called with the number of model evaluations so far.
+    tolerance : float
+        Relative tolerance of the least-squares steps and cost (scipy's xtol, ftol, gtol);
+        the live calibration, which follows a changing saw, takes 1e-5.
 
     Raises
     ------
@@ -284,6 +320,21 @@ def calibrate(
         return m
 
     last: dict[bytes, list[FloatArray]] = {}
+    #: the free-plate basis per (geometry, material, discretisation): a fit of the
+    #: temperature or the tensioning alone builds it once (the same numbers as rebuilding)
+    bases: dict[tuple[object, ...], PlateBasis] = {}
+    linear = _linear_stiffness(model, names) if set(names) <= LINEAR_PARAMETERS else None
+
+    def frequencies(m: DiskModel, x: FloatArray) -> list[FloatArray]:
+        if linear is not None:
+            system, dks = linear
+            dk = sum(((xi - x0i) * d for xi, x0i, d in zip(x, x0, dks, strict=True)))
+            return _frequencies(system, speeds.tolist(), np.asarray(dk))
+        key = (m.geometry, m.material, m.discretisation)
+        if key not in bases:
+            bases.clear()
+            bases[key] = build_basis(m)
+        return model_frequencies(m, speeds.tolist(), basis=bases[key])
 
     def predicted(z: FloatArray, near: FloatArray) -> FloatArray:
         """Model frequency nearest to each of ``near`` (Hz) at parameters z. The tables of
@@ -292,7 +343,8 @@ def calibrate(
         key = np.asarray(z, dtype=float).tobytes()
         tables = last.get(key)
         if tables is None:
-            tables = model_frequencies(at(x0 + z * scale), speeds.tolist())
+            x = x0 + z * scale
+            tables = frequencies(at(x), x)
             last.clear()
             last[key] = tables
             evaluations[0] += 1
@@ -327,6 +379,9 @@ def calibrate(
         f_scale=resolution_hz,
         jac=jacobian,
         max_nfev=MAX_EVALUATIONS,
+        xtol=tolerance,
+        ftol=tolerance,
+        gtol=tolerance,
     )
     # Drop the peaks no line explains (harmonics, noise, smeared clusters) and refit with
     # plain least squares, until the set of explained peaks stays the same.
@@ -343,7 +398,15 @@ def calibrate(
                 "too few peaks explained by the model to fit reliably",
             )
         freq, which, weight = all_freq[new_keep], all_which[new_keep], all_weight[new_keep]
-        sol = scipy.optimize.least_squares(residuals, sol.x, jac=jacobian, max_nfev=MAX_EVALUATIONS)
+        sol = scipy.optimize.least_squares(
+            residuals,
+            sol.x,
+            jac=jacobian,
+            max_nfev=MAX_EVALUATIONS,
+            xtol=tolerance,
+            ftol=tolerance,
+            gtol=tolerance,
+        )
         if np.array_equal(new_keep, keep):
             break
         keep = new_keep

@@ -37,6 +37,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -48,6 +49,8 @@ from .calibration import PARAMETERS as FIT_PARAMETERS
 from .calibration import parameter_value
 from .critical import CriticalSpeed, _complement, _pencil_roots, free_rigid_motions
 from .eigen import rad_s_from_rpm, rpm_from_rad_s
+from .flutter_map import FlutterMap
+from .model import DiskModel
 from .prestress import hot_rim
 from .system import DiskSystem, assemble
 from .zones import Zone
@@ -294,22 +297,19 @@ def zone_edge_sensitivity(
         # start just inside (0.02 % of the width, at most 0.05 rpm) where it is unstable
         x = rad_s_from_rpm(rpm + inward * min(0.05, 2e-4 * max(zone.width_rpm, 1e-3)))
         near: complex | None = None
-        sens: EigenSensitivity | None = None
-        j = 0
+        sens = eigen_sensitivity(system, x, derivatives)
+        j = _edge_eigenvalue(sens.eigenvalues, f_hz, near)
         for _ in range(EDGE_NEWTON_STEPS):
-            sens = eigen_sensitivity(system, x, derivatives)
-            j = _edge_eigenvalue(sens.eigenvalues, f_hz, near)
             near = complex(sens.eigenvalues[j])
             slope = float(sens.d_speed[j].real)
             if slope == 0.0 or not math.isfinite(slope):
                 break
             step = -near.real / slope
+            if abs(step) < 1e-7 * max(abs(x), 1.0):
+                break  # on sigma = 0 to 1e-7: this evaluation is the edge's
             x += step
-            if abs(step) < 1e-9 * max(abs(x), 1.0):
-                break
-        assert sens is not None
-        sens = eigen_sensitivity(system, x, derivatives)
-        j = _edge_eigenvalue(sens.eigenvalues, f_hz, near)
+            sens = eigen_sensitivity(system, x, derivatives)
+            j = _edge_eigenvalue(sens.eigenvalues, f_hz, near)
         slope = float(sens.d_speed[j].real)
         d_rpm = {
             name: rpm_from_rad_s(-float(d[j].real) / slope) if slope != 0.0 else math.nan
@@ -317,3 +317,78 @@ def zone_edge_sensitivity(
         }
         out.append(EdgeSensitivity(rpm_from_rad_s(x), d_rpm))
     return out[0], out[1]
+
+
+# -- a map moved to first order ---------------------------------------------------------------
+@blas_limited
+def map_sensitivity(fmap: FlutterMap, names: Sequence[str]) -> dict[str, Any]:
+    """d(zone edges)/dp and d(critical speeds)/dp (rpm per unit) of ``fmap`` for the
+    parameters ``names``, as plain data for :func:`shifted_map`: ``{"names", "zones":
+    [{"start": {name: d} | None, "end": ...} | None per zone (None: divergence)],
+    "critical": [{name: d} per critical speed]}``."""
+    system = assemble(fmap.model)
+    derivs = [parameter_derivative(system, n) for n in names]
+    zones: list[dict[str, Any] | None] = []
+    for z in fmap.zones:
+        if z.kind != "flutter":
+            zones.append(None)
+            continue
+        start, end = zone_edge_sensitivity(system, z, derivs)
+        zones.append(
+            {
+                "start": None if start is None else dict(start.d_rpm),
+                "end": None if end is None else dict(end.d_rpm),
+            }
+        )
+    crit = critical_speed_sensitivity(
+        system, rad_s_from_rpm(fmap.max_rpm), derivs, fmap.critical_speeds
+    )
+    return {"names": list(names), "zones": zones, "critical": [dict(c.d_rpm) for c in crit]}
+
+
+def _shift(d: dict[str, float] | None, delta: dict[str, float]) -> float:
+    if d is None:
+        return 0.0
+    total = sum(d.get(n, 0.0) * v for n, v in delta.items())
+    return total if math.isfinite(total) else 0.0
+
+
+def shifted_map(
+    fmap: FlutterMap, sensitivity: dict[str, Any], delta: dict[str, float], model: DiskModel
+) -> FlutterMap:
+    """``fmap`` with its flutter-zone edges and critical speeds moved to first order by the
+    parameter changes ``delta`` (SI, per name), for the disk ``model``: what the monitor
+    runs on while the exact map of ``model`` is computed. The predicted lines stay those of
+    ``fmap``; a zone whose edges cross is dropped."""
+    zones = []
+    top = fmap.max_rpm
+    for z, sz in zip(fmap.zones, sensitivity["zones"], strict=True):
+        if sz is None:
+            zones.append(z)
+            continue
+        ds = 0.0 if z.open_start else _shift(sz["start"], delta)
+        de = 0.0 if z.open_end else _shift(sz["end"], delta)
+        start = min(max(z.start_rpm + ds, 0.0), top)
+        end = min(max(z.end_rpm + de, 0.0), top)
+        if not start < end:
+            continue
+        peak = min(max(z.peak_rpm + 0.5 * (ds + de), start), end)
+        zones.append(dataclasses.replace(z, start_rpm=start, end_rpm=end, peak_rpm=peak))
+    crit = []
+    for c, sc in zip(fmap.critical_speeds, sensitivity["critical"], strict=False):
+        rpm = c.rpm + _shift(sc, delta)
+        crit.append(dataclasses.replace(c, speed_rad_s=max(rad_s_from_rpm(rpm), 0.0)))
+    crit.extend(fmap.critical_speeds[len(crit) :])
+    note = (
+        "zones and critical speeds moved to first order from the map of "
+        f"{fmap.model_sha256[:16]} ("
+        + ", ".join(f"{n} {v:+.4g}" for n, v in delta.items())
+        + "): the exact map is being computed"
+    )
+    return dataclasses.replace(
+        fmap,
+        model=model,
+        zones=tuple(sorted(zones, key=lambda z: z.start_rpm)),
+        critical_speeds=tuple(sorted(crit, key=lambda c: c.speed_rad_s)),
+        warnings=(*fmap.warnings, note),
+    )
