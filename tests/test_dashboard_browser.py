@@ -489,3 +489,50 @@ def test_stale_values_greyed_map_mismatch_and_a_screenshot_of_each_state(page, d
     finally:
         feeding.clear()
         feeder.join(5)
+
+
+def test_calibrated_zones_beside_the_nominal_ones(page, default_map, tmp_path):
+    """With the node's live calibration (its latched ``calibration`` topic), the page says
+    the estimate and draws the calibrated zones (violet) beside the map's nominal ones."""
+    import json
+
+    from disk_flutter_ros.dashboard.server import make_app
+    from disk_flutter_ros.dashboard.viewmodel import DashboardHub, campbell_view
+
+    hub = DashboardHub(["/saw1"])
+    cal = {
+        "state": "calibrated",
+        "estimates": {"rim_temperature_rise_k": {"value": 2.82, "std": 0.09}},
+        "zones_rpm": [[2260.0, 2328.0], [2449.0, 2512.0]],
+        "nominal_zones_rpm": [[z.start_rpm, z.end_rpm] for z in default_map.flutter_zones],
+    }
+    feeding = threading.Event()
+    feeding.set()
+
+    def feed():
+        while feeding.is_set():
+            now = time.monotonic()
+            st = status("LOCKED_IN", message="locked in the calibrated zone", speed=2282.0)
+            st.update(zone="RW(2,0)+ST(0,0) 2260-2328 rpm", zone_start_rpm=2260.0)
+            st.update(zone_end_rpm=2328.0, dominant_freq_hz=6.8)
+            hub.on_status("/saw1", st, now)
+            hub.on_calibration("/saw1", json.dumps(cal), now)
+            time.sleep(0.1)
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    try:
+        with ServerThread(make_app(hub, campbell_view(default_map))) as server:
+            page.goto(server.url)
+            page.wait_for_selector('#indicator[data-state="error"]', timeout=10_000)
+            page.wait_for_function(
+                "document.getElementById('calibration').textContent.length > 0", timeout=5_000
+            )
+            text = page.text_content("#calibration")
+            assert "Calibration calibrated" in text and "2.82 ± 0.09" in text, text
+            artifacts = Path(__file__).parent / "artifacts"
+            artifacts.mkdir(exist_ok=True)
+            page.screenshot(path=str(artifacts / "dashboard_calibrated.png"), full_page=True)
+    finally:
+        feeding.clear()
+        feeder.join(5)

@@ -240,7 +240,40 @@ def _right_zone(zone: dict, zones: tuple[dict, dict], speed: float, tol: float =
 def calibrated_replay(heating_bag) -> dict:
     bag, _ = heating_bag
     args = ["replay", str(bag), "--json", "--calibrate-fit", "rim_temperature_rise_k"]
+    args += ["--report", str(bag.parent / "report")]
     return json.loads(_run(args, bag.parent).stdout)
+
+
+def test_the_report_shows_nominal_and_calibrated_zones(heating_bag, calibrated_replay) -> None:
+    bag, _ = heating_bag
+    page = (bag.parent / "report" / "index.html").read_text()
+    assert "Live calibration: nominal and calibrated zones" in page
+    cal = calibrated_replay["calibration"]
+    nominal = cal["nominal_zones_rpm"][0]
+    final = cal["zones_rpm"][0]
+    assert f"{nominal[0]:.0f}-{nominal[1]:.0f}" in page and f"{final[0]:.0f}-{final[1]:.0f}" in page
+    assert "first order" in page and "exact" in page  # each map adopted, and how
+    assert (bag.parent / "report" / "timeline.png").stat().st_size > 10_000
+
+
+def test_the_dashboard_takes_the_calibration_status(default_map, hot_peaks) -> None:
+    from disk_flutter_ros.dashboard.viewmodel import DashboardHub, calibration_view
+
+    cal = LiveCalibration(default_map, CalibrationSettings(window_s=3.0, min_peaks=12), run_now)
+    for k in range(20):
+        cal.observe(_assessment(0.2 * k, hot_peaks))
+        cal.poll(round(0.2 * k * NS))
+    hub = DashboardHub(["/saw1"])
+    hub.on_calibration("/saw1", json.dumps(cal.status().to_dict()), 1.0)
+    view = hub.snapshot(1.0)["saws"][0]["calibration"]
+    assert view["state"] == "calibrated"
+    assert view["zones_rpm"][0][0] == pytest.approx(cal.flutter_map.flutter_zones[0].start_rpm)
+    assert view["nominal_zones_rpm"][0][0] == pytest.approx(default_map.flutter_zones[0].start_rpm)
+    assert "rim_temperature_rise_k" in view["text"]
+    # what is not a calibration status is not shown (and does not raise)
+    for junk in ("", "not json", "[1, 2]", "{" * 5000, json.dumps({"zones_rpm": [["a", 1]]})):
+        v = calibration_view(junk)
+        assert v is None or (v["zones_rpm"] == [] and v["state"] == "")
 
 
 def test_calibrating_replay_reports_flutter_in_the_heated_zone(

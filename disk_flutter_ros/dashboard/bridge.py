@@ -2,6 +2,7 @@
 
 Per saw namespace it subscribes to ``flutter_status`` and ``safe_speed`` (reliable +
 transient-local, so a restarted monitor's latched status comes straight back), to
+``calibration`` (the live calibration's latched JSON status: nominal and calibrated zones), to
 ``spectrum`` and ``spindle_speed`` (sensor-data QoS), and once to ``/diagnostics``.
 Callbacks copy the message fields into plain dicts and hand them to the
 :class:`~disk_flutter_ros.dashboard.viewmodel.DashboardHub` with the receive time
@@ -22,9 +23,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from disk_flutter_msgs.msg import FlutterStatus, SafeSpeed, Spectrum, SpindleSpeed
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
 
 from ..ros import qos
 from ..vocabulary import (
+    CALIBRATION_TOPIC,
     DIAGNOSTICS_TOPIC,
     SAFE_SPEED_TOPIC,
     SPECTRUM_TOPIC,
@@ -111,6 +114,11 @@ class RosBridge:
         node.create_subscription(SafeSpeed, f"{base}/{SAFE_SPEED_TOPIC}", on_safe, qos.LATCHED)
         node.create_subscription(SpindleSpeed, f"{base}/{SPEED_TOPIC}", on_speed, qos.SENSOR)
         node.create_subscription(Spectrum, f"{base}/{SPECTRUM_TOPIC}", on_spectrum, qos.SENSOR)
+
+        def on_calibration(m: String) -> None:
+            hub.on_calibration(ns, m.data, clock())
+
+        node.create_subscription(String, f"{base}/{CALIBRATION_TOPIC}", on_calibration, qos.LATCHED)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         now = self.clock()

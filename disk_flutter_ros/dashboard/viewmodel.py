@@ -22,6 +22,7 @@ the JSON never holds NaN or Infinity.
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 from collections import deque
@@ -252,6 +253,8 @@ class SawTracker:
     speed: tuple[float, float] | None = None  # (t, rpm) of the last spindle_speed
     spectrum: tuple[float, float | None, list[tuple[float, float, float]]] | None = None
     diagnostic: _Stamped | None = None
+    #: The live calibration's status (calibrate:=true), as parsed by calibration_view.
+    calibration: dict[str, Any] | None = None
     status_count: int = 0
     trail: deque[tuple[float, float, float]] = field(default_factory=lambda: deque(maxlen=1200))
     history: list[_Segment] = field(default_factory=list)
@@ -292,6 +295,11 @@ class SawTracker:
 
     def on_diagnostic(self, level: Any, name: Any, message: Any, now: float) -> None:
         self.diagnostic = _Stamped(now, {"level": level, "name": name, "message": message})
+
+    def on_calibration(self, data: Any, now: float) -> None:
+        view = calibration_view(data)
+        if view is not None:
+            self.calibration = view
 
     # -- history ------------------------------------------------------------------------
     def _record(self, cls: Indicator, state: str, now: float) -> None:
@@ -431,6 +439,7 @@ class SawTracker:
                 now, dom, status_rpm if not mismatch else None, live and not mismatch
             ),
             "advice_stale": bool(recommended is not None and cls is Indicator.STALE),
+            "calibration": self.calibration if not mismatch else None,
             "history": [
                 {
                     "cls": s.cls.value,
@@ -611,6 +620,11 @@ class DashboardHub:
         with self._lock:
             saw.spectrum = (now, num(speed_rpm), peaks)
 
+    def on_calibration(self, ns: str, data: Any, now: float) -> None:
+        with self._lock:
+            if (s := self._saw(ns)) is not None:
+                s.on_calibration(data, now)
+
     def on_diagnostic(self, level: Any, name: Any, message: Any, now: float) -> None:
         """A /diagnostics status, given to the saw whose namespace its name starts with."""
         n = text(name, 500)
@@ -630,6 +644,55 @@ class DashboardHub:
                 v["diagnostic"] = s.diagnostic_view(now)
                 saws.append(v)
         return {"type": "update", "stale_after_s": self.stale_after_s, "saws": saws}
+
+
+#: Longest calibration status text parsed, and most zones kept of it.
+CALIBRATION_TEXT_MAX = 65536
+CALIBRATION_ZONES_MAX = 32
+
+
+def _zone_pairs(raw: Any) -> list[list[float]]:
+    out: list[list[float]] = []
+    if not isinstance(raw, list):
+        return out
+    for z in raw[:CALIBRATION_ZONES_MAX]:
+        if isinstance(z, list) and len(z) == 2:
+            a, b = num(z[0]), num(z[1])
+            if a is not None and b is not None and a <= b:
+                out.append([a, b])
+    return out
+
+
+def calibration_view(data: Any) -> dict[str, Any] | None:
+    """The live calibration's JSON status (the node's ``calibration`` topic) as the page
+    shows it: state, the nominal and the calibrated flutter zones (rpm), the estimates in
+    words. None for text that is not such a status (too long, not JSON, not an object)."""
+    if not isinstance(data, str) or len(data) > CALIBRATION_TEXT_MAX:
+        return None
+    try:
+        d = json.loads(data)
+    except (ValueError, RecursionError):
+        return None
+    if not isinstance(d, dict):
+        return None
+    words = []
+    est = d.get("estimates")
+    if isinstance(est, dict):
+        for name, e in list(est.items())[:8]:
+            if not isinstance(e, dict):
+                continue
+            v, sd = num(e.get("value")), num(e.get("std"))
+            label = text(name, 40)
+            words.append(
+                f"{label} {v:.4g} ± {sd:.2g}" if v is not None and sd is not None else f"{label} —"
+            )
+    state = text(d.get("state"), 20)
+    return {
+        "state": state,
+        "zones_rpm": _zone_pairs(d.get("zones_rpm")),
+        "nominal_zones_rpm": _zone_pairs(d.get("nominal_zones_rpm")),
+        "text": f"Calibration {state or '?'}: " + ("; ".join(words) or "no estimate yet"),
+    }
 
 
 def _round(x: float, digits: int) -> float | None:

@@ -178,9 +178,52 @@ def _state_spans(t: np.ndarray, states: list[str]) -> list[tuple[float, float, s
     return spans
 
 
+#: With calibration, the timeline shows the zones this close (rpm) to the run's speeds.
+ZONE_VIEW_RPM = 250.0
+
+
+def _span_with_zones(
+    result: ReplayResult, fmap: FlutterMap, s_lo: float, s_hi: float, v_lo: float, v_hi: float
+) -> tuple[float, float]:
+    """The speed axis widened to the nominal and calibrated flutter zones within
+    ZONE_VIEW_RPM of the speeds run (s_lo-s_hi rpm)."""
+    spans = [(z.start_rpm, z.end_rpm) for z in fmap.flutter_zones]
+    for h in (result.calibration or {}).get("history", []):
+        spans += [(float(a), float(b)) for a, b in h["zones_rpm"]]
+    for a, b in spans:
+        if a <= s_hi + ZONE_VIEW_RPM and b >= s_lo - ZONE_VIEW_RPM:
+            v_lo, v_hi = (
+                min(v_lo, max(a, s_lo - ZONE_VIEW_RPM)),
+                max(v_hi, min(b, s_hi + ZONE_VIEW_RPM)),
+            )
+    return v_lo, v_hi
+
+
+def _calibrated_zones(ax: Any, result: ReplayResult, t_end: float) -> None:
+    """With live calibration: the flutter zones of each calibrated map, from the time it
+    was adopted to the next one (violet, hatched), over the nominal ones (red)."""
+    cal = result.calibration
+    history = cal["history"] if cal else []
+    for i, h in enumerate(history):
+        t0 = float(h["t_s"])
+        t1 = float(history[i + 1]["t_s"]) if i + 1 < len(history) else t_end
+        for a, b in h["zones_rpm"]:
+            ax.fill_between(
+                [t0, t1],
+                a,
+                b,
+                facecolor="#7b3fbf33",
+                edgecolor="#7b3fbf",
+                hatch="//",
+                lw=0.6,
+                label="calibrated zones" if i == 0 and (a, b) == tuple(h["zones_rpm"][0]) else None,
+            )
+
+
 def plot_timeline(result: ReplayResult, fmap: FlutterMap | None, path: str | Path) -> None:
-    """Speed and recommended speed over time with the zones' speed bands, and beneath it a
-    strip of the state (one colour per state, named where there is room)."""
+    """Speed and recommended speed over time with the zones' speed bands (with live
+    calibration: the calibrated zones as they moved, beside the nominal ones), and beneath
+    it a strip of the state (one colour per state, named where there is room)."""
     plt = _plt()
     from matplotlib.patches import Patch
 
@@ -200,20 +243,25 @@ def plot_timeline(result: ReplayResult, fmap: FlutterMap | None, path: str | Pat
             r_ok = np.isfinite(rec)
             v_lo = min(s_lo, float(np.min(rec[r_ok])) if np.any(r_ok) else s_lo)
             v_hi = max(s_hi, float(np.max(rec[r_ok])) if np.any(r_ok) else s_hi)
+            if result.calibration:
+                # nominal beside calibrated: the zones near the run's speeds, in view
+                v_lo, v_hi = _span_with_zones(result, fmap, s_lo, s_hi, v_lo, v_hi)
             pad = max(30.0, 0.08 * (v_hi - v_lo))
             ax.set_ylim(v_lo - pad, v_hi + pad)
             for z in fmap.zones:
                 if z.end_rpm < v_lo - pad or z.start_rpm > v_hi + pad:
                     continue
                 ax.axhspan(z.start_rpm, z.end_rpm, color="#ff5050", alpha=0.18, lw=0)
+                nominal = "nominal " if result.calibration else ""
                 ax.text(
                     t[0],
                     0.5 * (z.start_rpm + z.end_rpm),
-                    f" {z.kind} zone {z.start_rpm:.0f}-{z.end_rpm:.0f} rpm",
+                    f" {nominal}{z.kind} zone {z.start_rpm:.0f}-{z.end_rpm:.0f} rpm",
                     va="center",
                     fontsize=7,
                     color="#b00000",
                 )
+            _calibrated_zones(ax, result, float(t[-1]))
             for c in fmap.critical_speeds:
                 if v_lo - pad <= c.rpm <= v_hi + pad:
                     ax.axhline(c.rpm, color="#e07000", lw=0.9, ls=":")

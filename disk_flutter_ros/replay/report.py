@@ -110,6 +110,67 @@ def _table(rows: list[dict[str, Any]], columns: list[str]) -> str:
     return f"<table><tr>{head}</tr>{''.join(body)}</table>"
 
 
+def _num_or_nan(x: Any) -> float:
+    return float("nan") if x is None else float(x)
+
+
+def _zones_text(zones: list[list[float]]) -> str:
+    return ", ".join(f"{a:.0f}-{b:.0f}" for a, b in zones) or "none"
+
+
+def _calibration_section(result: ReplayResult) -> str:
+    """With live calibration: the nominal and the calibrated flutter zones, the estimates
+    at each change of map and at the end (escaped HTML; '' without calibration)."""
+    cal = result.calibration
+    if cal is None:
+        return ""
+    e = html.escape
+    final = cal["final"]
+
+    def estimates(d: dict[str, Any]) -> str:
+        parts = []
+        for name, v in d["estimates"].items():
+            if v.get("value") is None:
+                parts.append(f"{name}: not fitted")
+            else:
+                parts.append(f"{name} {v['value']:.4g} ± {v['std']:.2g} (nominal {v['nominal']:g})")
+        return "; ".join(parts)
+
+    rows = [
+        {
+            "t_s": h["t_s"],
+            "map": "first order" if h.get("first_order") else "exact",
+            "estimates": estimates(h),
+            "zones": _zones_text(h["zones_rpm"]),
+        }
+        for h in cal["history"]
+    ]
+    body = "".join(
+        f"<tr><td>{r['t_s']:.1f}</td><td>{e(r['map'])}</td><td>{e(r['estimates'])}</td>"
+        f"<td>{e(r['zones'])}</td></tr>"
+        for r in rows
+    )
+    table = (
+        "<table><tr><th>adopted (s)</th><th>map</th><th>estimates</th>"
+        "<th>flutter zones (rpm)</th></tr>"
+        f"{body}</table>"
+        if rows
+        else "<p>No calibrated map was adopted.</p>"
+    )
+    return (
+        "<h2>Live calibration: nominal and calibrated zones</h2>"
+        f"<p>Flutter zones of the nominal map: {e(_zones_text(cal['nominal_zones_rpm']))} rpm; "
+        f"of the map in use at the end: {e(_zones_text(cal['zones_rpm']))} rpm.<br>"
+        f"Calibration at the end: {e(final['state'])} ({e(final['message'])}), "
+        f"{final['fits']} fits, {e(estimates(final))}; residual "
+        f"{_num_or_nan(final['residual_hz_rms']):.2f} Hz rms from {final['peaks_used']} "
+        "lines.</p>"
+        f"{table}"
+        "<p>The timeline figure shows the calibrated zones (violet, hatched) from the time "
+        "each map was adopted, beside the nominal ones (red).</p>"
+    )
+
+
 def write_report(
     result: ReplayResult,
     fmap: FlutterMap,
@@ -152,6 +213,7 @@ def write_report(
     if not drawn:
         figures = f"<p>Figures left out: they need matplotlib ({e(INSTALL_HINT)}).</p>"
     errors = "".join(f"<li>{e(x)}</li>" for x in result.errors) or "<li>none</li>"
+    calibration = _calibration_section(result)
     page = f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
 <title>Flutter replay: {e(", ".join(Path(b).name for b in result.bags))}</title>
@@ -166,7 +228,7 @@ img {{ max-width: 100%; }} figure {{ margin: 1em 0; }}
 <p class="summary"><b>{e(summary_line(result))}</b></p>
 <p>Bags: {e(", ".join(result.bags))}<br>Map: {e(result.map_source)} ({e(fmap.model.name)})<br>
 Duration: {result.duration_s:.1f} s of bag time</p>
-<h2>Figures</h2>{figures}
+<h2>Figures</h2>{figures}{calibration}
 <h2>State timeline</h2>{_table(events, ["t_s", "state", "level_words", "speed_rpm", "message"])}
 <h2>Zones entered</h2>{
         _table(result.zones_entered, ["zone", "t_enter_s", "t_leave_s", "max_state"])

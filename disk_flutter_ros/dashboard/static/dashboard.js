@@ -189,6 +189,7 @@
     renderReason(v);
     renderDetails(v);
     renderDiagnostic(v);
+    setText("calibration", v && v.calibration ? v.calibration.text + (v.calibration.state === "calibrated" ? " (calibrated zones: violet; nominal: red)" : "") : "");
     renderTransitions(v);
     drawCampbell(v, s);
     drawHistory(v);
@@ -361,6 +362,19 @@
         ctx.lineWidth = 3;
         ctx.beginPath(); ctx.moveTo(x0, Y(z.frequency_hz)); ctx.lineTo(Math.max(x1, x0 + 2), Y(z.frequency_hz)); ctx.stroke();
       }
+    }
+    // live calibration: the calibrated flutter zones (violet, hatched edges)
+    if (v && v.calibration && v.calibration.zones_rpm.length && v.calibration.state === "calibrated") {
+      ctx.fillStyle = "rgba(123,63,191,0.18)";
+      ctx.strokeStyle = "#7b3fbf";
+      ctx.lineWidth = 1.5;
+      ctx.setLineDash([2, 2]);
+      for (const z of v.calibration.zones_rpm) {
+        const x0 = X(z[0]), x1 = X(z[1]);
+        ctx.fillRect(x0, T, Math.max(x1 - x0, 2), ph);
+        ctx.beginPath(); ctx.moveTo(x0, T); ctx.lineTo(x0, T + ph); ctx.moveTo(x1, T); ctx.lineTo(x1, T + ph); ctx.stroke();
+      }
+      ctx.setLineDash([]);
     }
     // the saw's current zone, outlined
     if (v && v.zone) {
