@@ -37,7 +37,7 @@ from ..threads import blas_limited
 from .basis import PlateBasis, build_basis
 from .eigen import rad_s_from_rpm, zero_mode_tolerance
 from .model import DiskModel
-from .prestress import hot_rim
+from .prestress import rim_profile
 from .system import DiskSystem, assemble
 
 FloatArray = npt.NDArray[np.float64]
@@ -143,17 +143,7 @@ def with_parameter(model: DiskModel, name: str, value: float) -> DiskModel:
     if name == "thickness_m":
         return dataclasses.replace(model, geometry=dataclasses.replace(g, thickness_m=value))
     if name == "rim_temperature_rise_k":
-        th = model.thermal
-        rim = 0.0 if th is None else float(th.temperature_k(g.outer_radius_m))
-        if th is None or rim == 0.0:
-            if th is not None and any(t != 0.0 for t in th.temperature_rise_k):
-                raise ConfigError(
-                    "--fit", name, "the [thermal] profile has no rise at the rim to scale"
-                )
-            new = hot_rim(g.inner_radius_m, g.outer_radius_m, value)
-        else:
-            new = th.scaled(value / rim)
-        return dataclasses.replace(model, thermal=new)
+        return dataclasses.replace(model, thermal=rim_profile(model, value, "--fit"))
     if name == "tensioning_eigenstrain":
         ref = parameter_value(model, name)
         bands = tuple(

@@ -51,7 +51,7 @@ from .critical import CriticalSpeed, _complement, _pencil_roots, free_rigid_moti
 from .eigen import rad_s_from_rpm, rpm_from_rad_s
 from .flutter_map import FlutterMap
 from .model import DiskModel
-from .prestress import hot_rim
+from .prestress import rim_profile
 from .system import DiskSystem, assemble
 from .zones import Zone
 
@@ -130,16 +130,7 @@ def parameter_derivative(system: DiskSystem, name: str) -> MatrixDerivative:
             -system.c_guides / h,
         )
     if name == "rim_temperature_rise_k":
-        th = model.thermal
-        rim = 0.0 if th is None else float(th.temperature_k(g.outer_radius_m))
-        if th is None or rim == 0.0:
-            if th is not None and any(t != 0.0 for t in th.temperature_rise_k):
-                raise ConfigError(
-                    "parameter", name, "the [thermal] profile has no rise at the rim to scale"
-                )
-            unit = hot_rim(g.inner_radius_m, g.outer_radius_m, 1.0)
-        else:
-            unit = th.scaled(1.0 / rim)
+        unit = rim_profile(model, 1.0, "parameter")
         return MatrixDerivative(
             name, _prestress_of(system, thermal=unit, tensioning=()), zero, zero
         )

@@ -263,3 +263,20 @@ def hot_rim(a: float, b: float, rise_k: float, points: int = 9) -> Thermal:
     linear profile at ``points`` radii (the quadratic within 0.4 % of dT at 9 points)."""
     r = np.linspace(a, b, points)
     return Thermal(tuple(r.tolist()), tuple((rise_k * ((r - a) / (b - a)) ** 2).tolist()))
+
+
+def rim_profile(model: Any, rim_rise_k: float, field: str) -> Thermal:
+    """``model``'s temperature profile scaled to a rise of ``rim_rise_k`` (K) at the rim; a
+    model without one (or with zero everywhere) gets the default hot-rim shape
+    (:func:`hot_rim`). ``field`` names the setting in the error (``--fit``,
+    ``parameter``) when the profile has a rise elsewhere but none at the rim to scale."""
+    g = model.geometry
+    th = model.thermal
+    rim = 0.0 if th is None else float(th.temperature_k(g.outer_radius_m))
+    if th is not None and rim != 0.0:
+        return th.scaled(rim_rise_k / rim)
+    if th is not None and any(t != 0.0 for t in th.temperature_rise_k):
+        raise ConfigError(
+            field, "rim_temperature_rise_k", "the [thermal] profile has no rise at the rim to scale"
+        )
+    return hot_rim(g.inner_radius_m, g.outer_radius_m, rim_rise_k)
