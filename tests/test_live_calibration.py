@@ -103,7 +103,7 @@ def test_zones_move_first_to_first_order_then_to_the_exact_map(default_map, hot_
     settings = CalibrationSettings(window_s=3.0, interval_s=2.0, min_peaks=12)
     cal = LiveCalibration(default_map, settings, later)
     adopted = []
-    for k in range(30):
+    for k in range(60):  # 12 s: the shift, then three fits that move nothing, the exact map
         t = 0.2 * k
         cal.observe(_assessment(t, hot_peaks))
         new = cal.poll(round(t * NS))
@@ -375,7 +375,8 @@ def test_live_node_calibrates_and_agrees_with_the_replay(
             ]
     finally:
         listener.close()
-    assert live["state"] == "calibrated" and live["maps"] >= 1, live
+    # zones moved: to first order at once, the exact map may still be on its way
+    assert live["state"] == "calibrated" and live["shifts"] + live["maps"] >= 1, live
     est = live["estimates"]["rim_temperature_rise_k"]
     assert any(d.get("calibration_state") == "calibrated" for d in diag)
     assert any("calibration_rim_temperature_rise_k_std" in d for d in diag)

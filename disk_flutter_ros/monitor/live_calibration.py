@@ -24,10 +24,11 @@ What it does:
    edges and critical speeds moved by the sensitivities (computed in the background for
    that map, :func:`~disk_flutter_ros.solver.parameter_sensitivity.map_sensitivity`); the
    exact map of the fitted disk is computed when the estimate is ``EXACT_LIMIT`` scales
-   from the exact map in use, or when it has settled (a fit that moved nothing, or no
-   stable data any more). Without it the exact map is computed for every move. Each map
-   is handed back by :meth:`poll` (the caller swaps it into its Monitor). A fit the data
-   cannot support is reported (``state`` "refused") and changes nothing.
+   from the exact map in use, or when it has settled (``SETTLED_FITS`` fits in a row that
+   moved nothing, or no stable data any more). Without it the exact map is computed for
+   every move. Each map is handed back by :meth:`poll` (the caller swaps it into its
+   Monitor). A fit the data cannot support is reported (``state`` "refused") and changes
+   nothing.
 
 The status (estimates, std, residual, zones nominal and in use) is plain data for
 /diagnostics and the latched calibration topic.
@@ -62,6 +63,9 @@ MAX_PEAKS = 4000
 #: this many parameter scales (calibration.SCALE: 3 K, 3e-4 strain, 6 GPa, 60 um) from the
 #: exact map in use, or when the estimates have settled on a first-order map.
 EXACT_LIMIT = 3.0
+#: Fits in a row that moved nothing after which the estimates count as settled (and a
+#: first-order map in use is made exact): one alone happens in the middle of a change.
+SETTLED_FITS = 3
 #: Relative tolerance of the live fits (the command line's are 1e-8): a saw that changes
 #: as it runs is followed fit by fit, far more coarsely than 1e-5.
 FIT_TOLERANCE = 1e-5
@@ -352,6 +356,7 @@ class LiveCalibration:
         self._first_order = bool(first_order)
         self._sens: dict[str, Any] | None = None
         self._sens_requested = False
+        self._still = 0  # fits in a row that moved nothing
         self._cfg = settings
         self._submit = submit
         model = fmap.model
@@ -502,11 +507,13 @@ class LiveCalibration:
                 if abs(e["value"] - self._in_use[n]) > max(e["std"], MIN_CHANGE * SCALE[n])
             ]
             if not moved:
+                self._still += 1
                 self._state = "calibrated" if self._maps or self._shifts else "nominal"
                 self._message = "estimates within their uncertainty of the map in use"
-                if self._map is not self._exact:  # steady on a first-order map: refine it
-                    self._start_map(self._last, now_ns)
+                if self._map is not self._exact and self._still >= SETTLED_FITS:
+                    self._start_map(self._last, now_ns)  # settled on a first-order map
                 return None
+            self._still = 0
             self._message = f"{', '.join(moved)} moved beyond its uncertainty"
             delta = {
                 n: float(e["value"]) - self._exact_values[n] for n, e in out["estimates"].items()
