@@ -103,7 +103,7 @@ def test_zones_move_first_to_first_order_then_to_the_exact_map(default_map, hot_
     settings = CalibrationSettings(window_s=3.0, interval_s=2.0, min_peaks=12)
     cal = LiveCalibration(default_map, settings, later)
     adopted = []
-    for k in range(30):
+    for k in range(60):  # 12 s: the shift, then three fits that move nothing, the exact map
         t = 0.2 * k
         cal.observe(_assessment(t, hot_peaks))
         new = cal.poll(round(t * NS))
