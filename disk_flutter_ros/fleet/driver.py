@@ -147,25 +147,18 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     n = workers or max(os.cpu_count() or 1, 1)
     # The settings hold while the cluster is made: the nanny copies the config and the
     # pre-spawn environment then, and gives them to every worker it (re)starts.
+    options = {
+        "n_workers": n,
+        "threads_per_worker": 1,
+        "processes": True,
+        "host": "127.0.0.1",
+        "silence_logs": logging.ERROR,
+    }
     with dask.config.set(LOCAL_CLUSTER_CONFIG):
         try:
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=DASHBOARD_ADDRESS,
-                silence_logs=logging.ERROR,
-            )
+            cluster = LocalCluster(dashboard_address=DASHBOARD_ADDRESS, **options)
         except OSError:  # the dashboard could not bind: run without it
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+            cluster = LocalCluster(dashboard_address=None, **options)
     return Client(cluster), cluster
 
 
