@@ -103,7 +103,7 @@ def test_no_zone_below_the_first_critical_speed(default_map):
 
 @pytest.mark.parametrize("rpm", [800.0, 2200.0])
 def test_edge_load_sensitivity_equals_finite_differences(rpm):
-    p0, h = -2.0e6, 1.0e3
+    p0, h = -2.0e6, 1.0e2  # central differences: truncation ~h^2 (1e-4 of d at 1e3 Pa)
     om = rad_s_from_rpm(rpm)
     base = assemble(plate(guides=four_guides(2e5, 5.0), zeta=0.005, N=4, S=1, outer_pa=p0))
     sens = edge_load_sensitivity(base, om)

@@ -20,7 +20,7 @@ import numpy.typing as npt
 import scipy.linalg
 
 from .eigen import rpm_from_rad_s
-from .system import DiskSystem
+from .system import DiskSystem, plate_modes_only
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -41,7 +41,9 @@ class CriticalSpeed:
         return rpm_from_rad_s(self.speed_rad_s)
 
     def to_dict(self) -> dict[str, float | int]:
-        return {"n": self.n, "s": self.s, "rpm": self.rpm}
+        # speed_rad_s too: rpm -> rad/s is not exact in floating point, and a map read back
+        # must have the critical speeds it was written with.
+        return {"n": self.n, "s": self.s, "rpm": self.rpm, "speed_rad_s": self.speed_rad_s}
 
 
 def rigid_dofs(system: DiskSystem) -> npt.NDArray[np.int64]:
@@ -58,8 +60,10 @@ def free_rigid_motions(system: DiskSystem, guided: bool = True) -> FloatArray:
     and so do dead edge tractions (they load the tilt: omega^2 = 4 A / (rho (a^2 + b^2)),
     A = (sigma_b b^2 - sigma_a a^2) / (b^2 - a^2), positive or negative), whereas
     rotation alone leaves the tilt free in the space-fixed frame (K_cent = n^2 on it).
-    ``guided=False`` ignores the guides.
+    ``guided=False`` ignores the guides (and the guide pads' correction vectors).
     """
+    if not guided:
+        system = plate_modes_only(system)
     idx = rigid_dofs(system)
     out = np.zeros((system.size, 0))
     if idx.size == 0:
@@ -133,7 +137,11 @@ def critical_speeds(
     With ``guided=False`` the guides are ignored. Rigid-body motions of zero stiffness at
     every speed (critical at every speed) are not listed; rigid motions the edge loads
     stiffen are part of the pencil like any mode: see :func:`unguided_critical_sequence`.
+    Without the guides the disk is axisymmetric and the guide pads' correction vectors are
+    left out (:func:`.system.plate_modes_only`): the cos/sin pairs stay exact pairs.
     """
+    if not guided:
+        system = plate_modes_only(system)
     d = system.dofs
     Z = free_rigid_motions(system, guided=guided)
     P = _complement(system, Z)
@@ -141,14 +149,14 @@ def critical_speeds(
     B = P.T @ (system.n_squared - system.k_centrifugal) @ P
     speeds, vecs = _pencil_roots(K0, B, max_speed_rad_s**2)
     out = []
-    flexible = system.plate_omega2 > 0.0
+    flexible = (system.plate_omega2 > 0.0) & d.plate
     for w, v in zip(speeds, vecs.T, strict=True):
         q = P @ v
         # Label by the flexible mode whose backward wave stands still (rigid parts of the
         # null vector only adapt it to the guides).
         weight = np.where(flexible, q * q, 0.0) if np.any(flexible & (q != 0)) else q * q
-        key = d.n * (d.s.max() + 1) + d.s
-        part = np.bincount(key, weights=weight)
+        key = d.plate_keys()
+        part = np.bincount(key[d.plate], weights=weight[d.plate])
         k = int(np.argmax(part))
         out.append(
             CriticalSpeed(
@@ -236,8 +244,8 @@ def static_instability(system: DiskSystem) -> str:
         return ""
     d = system.dofs
     q = P @ vecs[:, negative[0]]
-    key = d.n * (d.s.max() + 1) + d.s
-    k = int(np.argmax(np.bincount(key, weights=q * q)))
+    key = d.plate_keys()
+    k = int(np.argmax(np.bincount(key[d.plate], weights=(q * q)[d.plate])))
     n, s = divmod(k, int(d.s.max()) + 1)
     return (
         f"statically unstable at rest: the in-plane stresses (edge loads, temperature, "

@@ -44,8 +44,9 @@ def rpm_from_rad_s(omega: float) -> float:
 
 
 def frequency_scale(system: DiskSystem) -> float:
-    """Largest free-plate angular frequency (rad/s): the scale for tolerances."""
-    return float(np.sqrt(np.max(system.plate_omega2)))
+    """Largest free-plate angular frequency (rad/s) of the plate modes: the scale for
+    tolerances."""
+    return float(np.sqrt(np.max(system.plate_omega2[system.dofs.plate])))
 
 
 def zero_mode_tolerance(system: DiskSystem) -> float:
@@ -64,6 +65,110 @@ def eigenvalues(system: DiskSystem, omega: float) -> ComplexArray:
         return scipy.linalg.eigvals(A, overwrite_a=True, check_finite=False)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise SolverError(f"eigenvalue solve failed at omega = {omega} rad/s: {exc}") from exc
+
+
+#: Krylov steps of :func:`nearby_eigenvalues` at most (shift-invert Arnoldi, no restart),
+#: and the steps after which convergence is checked.
+NEARBY_MAX_STEPS = 40
+NEARBY_CHECKS = (10, 16, 24, 32, 40)
+#: A Ritz value of the shift-inverted operator is converged when its residual is below
+#: this fraction of its magnitude.
+NEARBY_RESIDUAL = 1e-11
+
+
+@dataclass(frozen=True)
+class NearbyEigen:
+    """Eigenvalues of the first-order system near a target, from :func:`nearby_eigenvalues`.
+
+    ``eigenvalues`` (rad/s) lie within ``radius`` of ``target``; ``vectors[:, j]`` is the
+    modal-coordinate part q of right eigenvector j (unit 2-norm). ``complete``: every
+    converged Ritz value within the radius is listed and a converged one lies beyond it
+    (shift-invert Arnoldi finds the eigenvalues nearest the target first, so then none
+    within the radius is missing); when False the caller must use :func:`eigenvalues`.
+    """
+
+    target: complex
+    radius: float
+    eigenvalues: ComplexArray
+    vectors: ComplexArray
+    complete: bool
+
+
+def nearby_eigenvalues(
+    system: DiskSystem, omega: float, target: complex, radius: float
+) -> NearbyEigen:
+    """Eigenvalues (rad/s) within ``radius`` of ``target`` at speed ``omega`` (rad/s).
+
+    Shift-invert Arnoldi on the first-order system: (A - sigma I)^-1 applied through one LU
+    of the quadratic pencil sigma^2 I + sigma (G + C) + K (size m, not 2 m), a few tens of
+    Krylov steps from a fixed start vector (deterministic). A fraction of a dense
+    :func:`eigenvalues` solve for a dense spectrum's neighbourhood; the zone search uses it
+    between the samples it keeps, which are always dense solves.
+    """
+    m = system.size
+    sigma = complex(target)
+    K = system.stiffness(omega)
+    D = system.gyroscopic(omega) + system.damping()
+    eye = np.eye(m)
+    pencil = sigma * sigma * eye + sigma * D + K
+    empty = NearbyEigen(sigma, radius, np.zeros(0, complex), np.zeros((m, 0), complex), False)
+    try:
+        inv = np.linalg.inv(pencil)
+    except np.linalg.LinAlgError:
+        return empty  # the target is an eigenvalue: let the caller solve densely
+    if not np.all(np.isfinite(inv)):
+        return empty
+    # (A - sigma I)^-1 [u; v] = [q; u + sigma q], q = -P^-1 (v + (D + sigma I) u).
+    from_v = -inv
+    from_u = from_v @ (D + sigma * eye)
+
+    def op(x: ComplexArray) -> ComplexArray:
+        u, v = x[:m], x[m:]
+        q = from_u @ u + from_v @ v
+        return np.concatenate([q, u + sigma * q])
+
+    n = 2 * m
+    steps = min(NEARBY_MAX_STEPS, n - 1)
+    V = np.zeros((n, steps + 1), dtype=complex)
+    H = np.zeros((steps + 1, steps), dtype=complex)
+    start = np.cos(np.arange(1, n + 1) * 0.7548776662) + 0.3 * np.sin(np.arange(n) * 1.3)
+    V[:, 0] = start / np.linalg.norm(start)
+    checks = [k for k in NEARBY_CHECKS if k < steps] + [steps]
+    for k in range(steps):
+        w = op(V[:, k])
+        basis = V[:, : k + 1]
+        for _ in range(2):  # classical Gram-Schmidt, twice (DGKS)
+            h = (w.conj() @ basis).conj()
+            w = w - basis @ h
+            H[: k + 1, k] += h
+        beta = float(np.linalg.norm(w))
+        H[k + 1, k] = beta
+        breakdown = beta <= 1e-14 * float(np.abs(H[: k + 1, k]).max(initial=1e-300))
+        if not breakdown:
+            V[:, k + 1] = w / beta
+        if k + 1 not in checks and not breakdown:
+            continue
+        size = k + 1
+        nu, Y = np.linalg.eig(H[:size, :size])
+        Y = Y / np.linalg.norm(Y, axis=0, keepdims=True)
+        residual = beta * np.abs(Y[size - 1, :])
+        ok = np.isfinite(nu) & (np.abs(nu) > 0)
+        converged = ok & (residual <= NEARBY_RESIDUAL * np.where(ok, np.abs(nu), 1.0))
+        lam = sigma + np.where(ok, 1.0 / np.where(ok, nu, 1.0), np.inf)
+        dist = np.abs(lam - sigma)
+        inside = dist <= radius
+        complete = bool(
+            breakdown
+            or (np.all(converged[inside & ok]) and np.any(converged & (dist > radius)))
+        )
+        if complete or size == steps:
+            sel = np.flatnonzero(converged & inside)
+            X = V[:m, :size] @ Y[:, sel]
+            norms = np.linalg.norm(X, axis=0, keepdims=True)
+            X = X / np.where(norms > 0, norms, 1.0)
+            order = np.argsort(lam[sel].imag)
+            return NearbyEigen(sigma, radius, lam[sel][order], X[:, order], complete)
+    return empty
 
 
 @dataclass(frozen=True)
@@ -104,11 +209,12 @@ class ModeSet:
 
 
 def mode_shares(system: DiskSystem, Q: ComplexArray) -> npt.NDArray[np.float64]:
-    """|q|^2 of each column of ``Q`` summed per plate mode (n, s): row ``n * (s_max+1) + s``."""
-    d = system.dofs
-    keys = d.n * (d.s.max() + 1) + d.s
+    """|q|^2 of each column of ``Q`` summed per plate mode (n, s): row ``n * (s_max+1) + s``
+    (the guide pads' static correction vectors are not plate modes: left out)."""
+    keys = system.dofs.plate_keys()
+    plate = keys >= 0
     part = np.zeros((int(keys.max()) + 1, Q.shape[1]))
-    np.add.at(part, keys, np.abs(Q) ** 2)
+    np.add.at(part, keys[plate], np.abs(Q[plate]) ** 2)
     return part
 
 
@@ -143,14 +249,14 @@ def classify(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], tuple[Wave, ...], npt.NDArray[np.int64]]:
     """Labels (n, s, wave, energy sign) of eigenpairs (columns of Q)."""
     d = system.dofs
-    keys = d.n * (d.s.max() + 1) + d.s
+    keys = d.plate_keys()
     nkeys = int(keys.max()) + 1
     part = mode_shares(system, Q)
     # Prefer the dominant flexible mode when it carries a real share of the motion: near a
     # guided critical speed a flexible wave borrows rigid-body motion to meet the guides,
     # and it is the flexible wave that the label should name.
     flexible_key = np.zeros(nkeys, dtype=bool)
-    flexible_key[keys[system.plate_omega2 > 0]] = True
+    flexible_key[keys[(system.plate_omega2 > 0) & d.plate]] = True
     flex = np.where(flexible_key[:, None], part, 0.0)
     use_flex = flex.sum(axis=0) >= FLEXIBLE_SHARE * part.sum(axis=0)
     dom = np.where(use_flex, np.argmax(flex, axis=0), np.argmax(part, axis=0))

@@ -246,7 +246,11 @@ class FlutterMap:
 
             def crit(items: list[dict[str, Any]]) -> tuple[CriticalSpeed, ...]:
                 return tuple(
-                    CriticalSpeed(int(c["n"]), int(c["s"]), float(c["rpm"]) * math.pi / 30)
+                    CriticalSpeed(
+                        int(c["n"]),
+                        int(c["s"]),
+                        float(c["speed_rad_s"]) if "speed_rad_s" in c else float(c["rpm"]) * math.pi / 30,
+                    )
                     for c in items
                 )
 

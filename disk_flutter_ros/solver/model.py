@@ -199,11 +199,20 @@ class Discretisation:
 
     ``radial_basis_size`` is the number of Legendre polynomials used to compute the
     free-free radial mode shapes themselves (Ritz); it must exceed ``nodal_circles``.
+
+    ``guide_static_correction`` (default on) adds one vector per guide pad to the basis:
+    the static deflection of the plate modes left out (all nodal diameters up to
+    :data:`~disk_flutter_ros.solver.correction.STATIC_CORRECTION_DIAMETERS`, all radial
+    Ritz modes) under the pad's load. A point guide's local compliance is a slowly
+    converging modal series (the default disk's guided critical speeds move 0.27 % from
+    N = 8 to N = 16, zone edges more); with these vectors N = 8, S = 3 is converged. Off,
+    the basis is the plate modes alone.
     """
 
     nodal_diameters: int = 8
     nodal_circles: int = 3
     radial_basis_size: int = 18
+    guide_static_correction: bool = True
     _path: str = field(default="discretisation.", repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -211,6 +220,22 @@ class Discretisation:
         _integer(p + "nodal_diameters", self.nodal_diameters, 1, 40)
         _integer(p + "nodal_circles", self.nodal_circles, 0, 20)
         _integer(p + "radial_basis_size", self.radial_basis_size, self.nodal_circles + 4, 60)
+        if not isinstance(self.guide_static_correction, bool):
+            raise ConfigError(
+                p + "guide_static_correction", self.guide_static_correction, "must be true or false"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The disk file's keys; ``guide_static_correction`` only when off (so a disk
+        file without it, and its map hash, read as before the option existed)."""
+        out: dict[str, Any] = {
+            "nodal_diameters": self.nodal_diameters,
+            "nodal_circles": self.nodal_circles,
+            "radial_basis_size": self.radial_basis_size,
+        }
+        if not self.guide_static_correction:
+            out["guide_static_correction"] = False
+        return out
 
 
 @dataclass(frozen=True)
@@ -307,7 +332,7 @@ class DiskModel:
             "guides": [flat(g) for g in self.guides],
             "edge_loads": flat(self.edge_loads),
             "damping": flat(self.damping),
-            "discretisation": flat(self.discretisation),
+            "discretisation": self.discretisation.to_dict(),
             "speed": flat(self.speed),
         } | self._prestress_dict()
 

@@ -79,7 +79,6 @@ def edge_load_power(system: DiskSystem, eigenvalue: complex, q: ComplexArray) ->
     model = system.model
     g = model.geometry
     h = g.thickness_m
-    d = system.dofs
     total = 0.0
     for r_e, p, sign in (
         (g.inner_radius_m, model.edge_loads.inner_traction_pa, -1.0),
@@ -87,14 +86,32 @@ def edge_load_power(system: DiskSystem, eigenvalue: complex, q: ComplexArray) ->
     ):
         if p == 0.0:
             continue
-        for n in range(system.basis.nodal_diameters + 1):
-            R = system.basis.shape(n, np.array([r_e]))[0]
-            R1 = system.basis.shape(n, np.array([r_e]), 1)[0]
+        W, Wr = _fourier_coefficients(system, q, r_e)
+        for n in range(W.shape[0]):
             for kind in (0,) if n == 0 else (0, 1):
-                sel = (d.n == n) & (d.kind == kind)
-                qq = q[sel]
-                W = np.dot(R[d.s[sel]], qq)
-                Wr = np.dot(R1[d.s[sel]], qq)
-                integral = angular_factor(n) * np.real(Wr * np.conj(eigenvalue * W))
+                integral = angular_factor(n) * np.real(Wr[n, kind] * np.conj(eigenvalue * W[n, kind]))
                 total += 0.5 * sign * p * h * r_e * integral
     return float(total)
+
+
+def _fourier_coefficients(
+    system: DiskSystem, q: ComplexArray, r: float
+) -> tuple[ComplexArray, ComplexArray]:
+    """Coefficients [n, cos/sin] of w(r, theta) and of w_r(r, theta) for modal coordinates q
+    (the guide pads' correction vectors included: their rich plate-mode coordinates)."""
+    d = system.dofs
+    corr = system.correction
+    n_max = system.basis.nodal_diameters if corr is None else len(corr.rich.modes) - 1
+    out = [np.zeros((n_max + 1, 2), dtype=complex) for _ in range(2)]
+    for derivative in (0, 1):
+        vander = system.basis.radial.values(np.array([r]), derivative)[0]
+        for n in range(system.basis.nodal_diameters + 1):
+            R = vander @ system.basis.modes[n].coefficients
+            for kind in (0,) if n == 0 else (0, 1):
+                sel = (d.n == n) & (d.kind == kind)
+                out[derivative][n, kind] += np.dot(R[d.s[sel]], q[sel])
+        if corr is not None:
+            R_rich = corr.radial_values(r, derivative)  # [n, s]
+            q_corr = q[~d.plate]
+            out[derivative] += np.einsum("ns,nksj,j->nk", R_rich, corr.coefficients, q_corr)
+    return out[0], out[1]

@@ -27,6 +27,14 @@ import numpy.typing as npt
 from numpy.polynomial import legendre
 
 from .basis import PlateBasis, angular_factor, build_basis, membrane_stiffness
+from .correction import (
+    StaticCorrection,
+    bases,
+    project_blocks,
+    project_diagonal,
+    project_rotation,
+    static_correction,
+)
 from .model import DiskModel, Guide
 from .prestress import eigenstrain_stress, knots
 from .stress import centrifugal_stress, edge_load_stress
@@ -38,9 +46,15 @@ IntArray = npt.NDArray[np.int64]
 PAD_QUADRATURE_POINTS = 5
 
 
+#: ``DofTable.kind`` of a guide pad's static correction vector (n = s = -1).
+CORRECTION = 2
+
+
 @dataclass(frozen=True)
 class DofTable:
-    """What each modal coordinate is: nodal diameters n, nodal circles s, 0=cos / 1=sin."""
+    """What each modal coordinate is: nodal diameters n, nodal circles s, 0=cos / 1=sin, or
+    CORRECTION for a guide pad's static correction vector (n = s = -1, after the plate
+    modes)."""
 
     n: IntArray
     s: IntArray
@@ -49,6 +63,17 @@ class DofTable:
     @property
     def size(self) -> int:
         return int(self.n.size)
+
+    @property
+    def plate(self) -> npt.NDArray[np.bool_]:
+        """Mask of the plate-mode coordinates (not correction vectors)."""
+        return self.kind != CORRECTION
+
+    def plate_keys(self) -> IntArray:
+        """n (S + 1) + s of each plate-mode coordinate (S the largest s); -1 for a
+        correction vector."""
+        s_max = int(self.s.max())
+        return np.where(self.plate, self.n * (s_max + 1) + self.s, -1)
 
 
 def _dof_table(N: int, S: int) -> DofTable:
@@ -80,6 +105,10 @@ class DiskSystem:
     c_modal: FloatArray
     k_guides: FloatArray
     c_guides: FloatArray
+    #: Circulatory stiffness of rotating damping per rad/s (C_modal T, projected).
+    k_circulatory: FloatArray | None = None
+    #: The guide pads' static correction vectors (None: plate modes only).
+    correction: StaticCorrection | None = None
 
     @property
     def size(self) -> int:
@@ -98,7 +127,12 @@ class DiskSystem:
 
     def stiffness(self, omega: float) -> FloatArray:
         """Full K(Omega), including the circulatory part of rotating damping."""
-        return self.conservative_stiffness(omega) + omega * self.c_modal @ self.theta_derivative
+        circulatory = (
+            self.k_circulatory
+            if self.k_circulatory is not None
+            else self.c_modal @ self.theta_derivative
+        )
+        return self.conservative_stiffness(omega) + omega * circulatory
 
     def gyroscopic(self, omega: float) -> FloatArray:
         return 2.0 * omega * self.theta_derivative
@@ -118,18 +152,40 @@ class DiskSystem:
     def shape_vector(self, r: float, theta: float, derivative: int = 0) -> FloatArray:
         """Value at (r, theta) of every basis function (or of its r-derivative)."""
         out = np.empty(self.size)
+        vander = self.basis.radial.values(np.array([r]), derivative)[0]
         for n in range(self.basis.nodal_diameters + 1):
-            R = self.basis.shape(n, np.array([r]), derivative)[0]
-            sel = self.dofs.n == n
+            R = vander @ self.basis.modes[n].coefficients
+            sel = (self.dofs.n == n) & self.dofs.plate
             kinds = self.dofs.kind[sel]
             out[sel] = R[self.dofs.s[sel]] * np.where(
                 kinds == 0, np.cos(n * theta), np.sin(n * theta)
             )
+        if self.correction is not None:
+            out[~self.dofs.plate] = self.correction.values(r, theta, derivative)
         return out
 
     def displacement(self, q: npt.ArrayLike, r: float, theta: float) -> complex:
         """w(r, theta) for modal coordinates q (real or complex)."""
         return complex(np.dot(self.shape_vector(r, theta), np.asarray(q)))
+
+
+def plate_modes_only(system: DiskSystem) -> DiskSystem:
+    """``system`` restricted to its plate modes (the guide pads' correction vectors dropped,
+    guides kept): what the disk without guides needs, axisymmetric like the disk."""
+    if system.correction is None:
+        return system
+    idx = np.flatnonzero(system.dofs.plate)
+    ix = np.ix_(idx, idx)
+    parts = {}
+    for name, value in system.__dict__.items():
+        if isinstance(value, np.ndarray):
+            parts[name] = value[ix] if value.ndim == 2 else value[idx]
+        else:
+            parts[name] = value
+    d = system.dofs
+    parts["dofs"] = DofTable(d.n[idx], d.s[idx], d.kind[idx])
+    parts["correction"] = None
+    return DiskSystem(**parts)
 
 
 def pad_points(guide: Guide) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -206,7 +262,20 @@ def _prestress_stiffness(
 
 
 def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
-    """Assemble every modal matrix of ``model``."""
+    """Assemble every modal matrix of ``model``.
+
+    ``basis``: the plate modes to use (default: computed); with the guide pads' static
+    correction on (and a pad loading the plate) the modes and the correction vectors come
+    from :func:`.correction.bases` and ``basis`` is ignored.
+    """
+    corr = None
+    if model.discretisation.guide_static_correction and any(
+        g.stiffness_n_m > 0 or g.damping_n_s_m > 0 for g in model.guides
+    ):
+        own, rich = bases(model)
+        corr = static_correction(model, rich)
+        if corr is not None:
+            basis = own
     basis = basis if basis is not None else build_basis(model)
     g, mat = model.geometry, model.material
     N, S = basis.nodal_diameters, basis.nodal_circles
@@ -244,21 +313,95 @@ def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
             T[ic, is_] = n
             T[is_, ic] = -n
     zeta = model.damping.modal_damping_ratio
+    c_modal = np.diag(2.0 * zeta * np.sqrt(omega2))
+    parts = {
+        "dofs": dofs,
+        "plate_omega2": omega2,
+        "k_plate": np.diag(omega2),
+        "k_centrifugal": blocks["cent"],
+        "k_edge_inner": blocks["inner"],
+        "k_edge_outer": blocks["outer"],
+        "k_prestress": blocks["pre"],
+        "n_squared": np.diag(dofs.n.astype(float) ** 2),
+        "theta_derivative": T,
+        "c_modal": c_modal,
+        "k_circulatory": c_modal @ T,
+    }
+    if corr is not None:
+        parts = _with_correction(
+            parts, corr, (sc, si, so), pre_quadrature, zeta, g.thickness_m, N, S
+        )
+    size = parts["dofs"].size
     partial = DiskSystem(
         model=model,
         basis=basis,
-        dofs=dofs,
-        plate_omega2=omega2,
-        k_plate=np.diag(omega2),
-        k_centrifugal=blocks["cent"],
-        k_edge_inner=blocks["inner"],
-        k_edge_outer=blocks["outer"],
-        k_prestress=blocks["pre"],
-        n_squared=np.diag(dofs.n.astype(float) ** 2),
-        theta_derivative=T,
-        c_modal=np.diag(2.0 * zeta * np.sqrt(omega2)),
-        k_guides=np.zeros((m, m)),
-        c_guides=np.zeros((m, m)),
+        k_guides=np.zeros((size, size)),
+        c_guides=np.zeros((size, size)),
+        correction=corr,
+        **parts,
     )
     kg, cg = _guide_matrices(partial)
     return DiskSystem(**{**partial.__dict__, "k_guides": kg, "c_guides": cg})
+
+
+def _with_correction(
+    parts: dict,
+    corr: StaticCorrection,
+    stresses: tuple,
+    pre_quadrature: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None,
+    zeta: float,
+    h: float,
+    N: int,
+    S: int,
+) -> dict:
+    """The plate-mode matrices extended by the correction vectors: each the projection of
+    the rich space's matrix (block-diagonal per n there, so projected block by block)."""
+    rich = corr.rich
+    dofs: DofTable = parts["dofs"]
+    m, p = dofs.size, corr.count
+    size = m + p
+    grow = np.zeros((size, size))
+    out = dict(parts)
+
+    def extend(plate: FloatArray, cross: FloatArray | None, inner: FloatArray) -> FloatArray:
+        X = grow.copy()
+        X[:m, :m] = plate
+        X[m:, m:] = inner
+        if cross is not None:
+            for n in range(N + 1):
+                for kind in (0,) if n == 0 else (0, 1):
+                    idx = np.flatnonzero((dofs.n == n) & (dofs.kind == kind))
+                    X[idx, m:] = cross[n, kind]
+                    X[m:, idx] = cross[n, kind].T
+        return X
+
+    sc, si, so = stresses
+    n_rich = len(rich.modes)
+    for key, stress in (("k_centrifugal", sc), ("k_edge_inner", si), ("k_edge_outer", so)):
+        rich_blocks = [membrane_stiffness(rich, n, *stress) for n in range(n_rich)]
+        cross, inner = project_blocks(corr, rich_blocks, S, N)
+        out[key] = extend(parts[key], cross, inner)
+    if pre_quadrature is None:
+        out["k_prestress"] = extend(parts["k_prestress"], None, np.zeros((p, p)))
+    else:
+        rich_blocks = [_prestress_stiffness(rich, n, h, pre_quadrature) for n in range(n_rich)]
+        cross, inner = project_blocks(corr, rich_blocks, S, N)
+        out["k_prestress"] = extend(parts["k_prestress"], cross, inner)
+    omega2_rich = np.stack([mo.omega2 for mo in rich.modes])
+    n2 = np.arange(n_rich, dtype=float)[:, None] ** 2 * np.ones_like(omega2_rich)
+    damping = 2.0 * zeta * np.sqrt(omega2_rich)
+    ones = np.ones_like(omega2_rich)
+    out["plate_omega2"] = np.concatenate([parts["plate_omega2"], corr.omega2])
+    out["k_plate"] = np.diag(out["plate_omega2"])
+    out["n_squared"] = extend(parts["n_squared"], None, project_diagonal(corr, n2))
+    out["theta_derivative"] = extend(parts["theta_derivative"], None, project_rotation(corr, ones))
+    out["c_modal"] = extend(parts["c_modal"], None, project_diagonal(corr, damping))
+    out["k_circulatory"] = extend(
+        parts["k_circulatory"], None, project_rotation(corr, damping)
+    )
+    out["dofs"] = DofTable(
+        np.concatenate([dofs.n, np.full(p, -1)]),
+        np.concatenate([dofs.s, np.full(p, -1)]),
+        np.concatenate([dofs.kind, np.full(p, CORRECTION)]),
+    )
+    return out
