@@ -43,7 +43,8 @@ for _ in range(spec["repeat"]):
     best_cpu = min(best_cpu, time.process_time() - c0)
 d = model.discretisation
 conv = fmap.convergence
-print(json.dumps({
+import disk_flutter_ros
+print(json.dumps({"package": disk_flutter_ros.__file__,
     "wall_s": best_wall, "cpu_s": best_cpu, "eigen_solves": fmap.eigen_solves,
     "disc": [d.nodal_diameters, d.nodal_circles, d.radial_basis_size],
     "zones": [[z.kind, z.start_rpm, z.end_rpm, list(z.modes)] for z in fmap.zones],
@@ -57,8 +58,14 @@ print(json.dumps({
 def run_side(tree: Path, disk: str | None, disc: list[int] | None, repeat: int) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     spec = json.dumps({"disk": disk, "disc": disc, "repeat": repeat})
+    # cwd = the tree: "python -c" puts the working directory first on sys.path.
     proc = subprocess.run(
-        [sys.executable, "-c", CHILD, spec], env=env, capture_output=True, text=True, check=False
+        [sys.executable, "-c", CHILD, spec],
+        env=env,
+        cwd=tree,
+        capture_output=True,
+        text=True,
+        check=False,
     )
     if proc.returncode != 0:
         raise RuntimeError(f"{tree}: {proc.stderr[-2000:]}")
@@ -94,7 +101,7 @@ def main() -> None:
             base = b if base is None or b["cpu_s"] < base["cpu_s"] else base
             new = n if new is None or n["cpu_s"] < new["cpu_s"] else new
         assert base is not None and new is not None
-        print(f"== {disk_arg}")
+        print(f"== {disk_arg}   (base: {base['package']}, new: {new['package']})")
         for name, r in (("base", base), ("new", new)):
             conv = r["convergence"] or {}
             print(

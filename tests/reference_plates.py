@@ -538,9 +538,32 @@ class ReferenceSpinningDisk:
         Radial edge tractions at r = a and r = b (Pa, tension > 0).
     terms : int
         Chebyshev polynomials used for the radial Ritz problem.
+    static_correction : bool
+        Add, per guide, the static deflection of every mode left out (n up to
+        ``correction_diameters``, all ``terms`` radial modes) under a unit load at the guide,
+        mass-orthonormalised and orthogonal to the kept modes; every matrix is then the
+        projection of that rich model's (modal truncation augmentation: the physics of the
+        project's ``guide_static_correction``, built here from a dense rich model).
     """
 
-    def __init__(self, a, b, h, E, nu, rho, guides, N, S, zeta=0.0, p_a=0.0, p_b=0.0, terms=20):
+    def __init__(
+        self,
+        a,
+        b,
+        h,
+        E,
+        nu,
+        rho,
+        guides,
+        N,
+        S,
+        zeta=0.0,
+        p_a=0.0,
+        p_b=0.0,
+        terms=20,
+        static_correction=False,
+        correction_diameters=40,
+    ):
         from numpy.polynomial import chebyshev as cheb
 
         self.N, self.S = N, S
@@ -612,12 +635,44 @@ class ReferenceSpinningDisk:
                 self.T[sl_s, sl] = -n * np.eye(S + 1)
         self.plate_omega2 = lam2_all
         self.Cm = np.diag(2.0 * zeta * np.sqrt(lam2_all))
+        self.Ccirc = self.Cm @ self.T
+        self._dofs = dofs
         self.Kg = np.zeros((m, m))
         self.Cg = np.zeros((m, m))
         for rg, ang, k, c in guides:
             phi = self.shape(rg, np.radians(ang), dofs)
             self.Kg += k * np.outer(phi, phi)
             self.Cg += c * np.outer(phi, phi)
+        if static_correction and any(k > 0 or c > 0 for _, _, k, c in guides):
+            rich = ReferenceSpinningDisk(
+                a, b, h, E, nu, rho, guides, max(N, correction_diameters), terms - 1,
+                zeta, p_a, p_b, terms,
+            )  # fmt: skip
+            kept = (rich.n_of <= N) & (rich.s_of <= S)
+            # The rich coordinates are ordered (n, cos/sin, s) like these: the kept ones in
+            # order are exactly this model's coordinates.
+            retained = np.flatnonzero(kept)
+            left_out = np.flatnonzero(~kept & (rich.plate_omega2 > 0))
+            cols = []
+            for rg, ang, k, c in guides:
+                if k > 0 or c > 0:
+                    phi = rich.shape(rg, np.radians(ang), rich._dofs)
+                    col = np.zeros(rich.size)
+                    col[left_out] = phi[left_out] / rich.plate_omega2[left_out]
+                    cols.append(col)
+            Q, R = np.linalg.qr(np.array(cols).T)
+            Q = Q[:, np.abs(np.diag(R)) > 1e-10 * np.abs(np.diag(R)).max()]
+            B = np.zeros((rich.size, retained.size + Q.shape[1]))
+            B[retained, np.arange(retained.size)] = 1.0
+            B[:, retained.size :] = Q
+
+            def project(X):
+                return B.T @ (X @ B)
+
+            self.K0, self.Kc, self.T = project(rich.K0), project(rich.Kc), project(rich.T)
+            self.Cm, self.Ccirc = project(rich.Cm), B.T @ (rich.Cm @ (rich.T @ B))
+            self.Kg, self.Cg = project(rich.Kg), project(rich.Cg)
+            self.size = B.shape[1]
 
     def shape(self, r, theta, dofs):
         from numpy.polynomial import chebyshev as cheb
@@ -633,7 +688,7 @@ class ReferenceSpinningDisk:
 
     def stiffness(self, omega):
         """Full K(Omega) (with the circulatory part of rotating damping)."""
-        return self.K0 + omega**2 * self.Kc + self.Kg + omega * self.Cm @ self.T
+        return self.K0 + omega**2 * self.Kc + self.Kg + omega * self.Ccirc
 
     def eigenvalues(self, omega):
         """All eigenvalues (rad/s) of q'' + (2 Omega T + C) q' + K q = 0."""

@@ -59,6 +59,10 @@ def reference(model: DiskModel) -> ReferenceSpinningDisk:
         model.damping.modal_damping_ratio,
         model.edge_loads.inner_traction_pa,
         model.edge_loads.outer_traction_pa,
+        # The correction is a ring load's static deflection per n: resolved like the
+        # project's (30 radial polynomials; 20 leave 4e-4 of the eigenvalues).
+        terms=30 if d.guide_static_correction else 20,
+        static_correction=d.guide_static_correction,
     )
 
 

@@ -59,8 +59,10 @@ class LegendreRadialBasis:
         # _derivative[d][:, j]: Legendre coefficients of d^d P_j / dr^d.
         self._derivative = [eye]
         for d in (1, 2):
-            cols = [np.pad(legendre.legder(eye[j], d), (0, d)) for j in range(size)]
-            self._derivative.append(np.stack(cols, axis=1) * scale**d)
+            # legder along axis 0 differentiates every column P_j at once.
+            der = np.zeros((size, size))
+            der[: size - d] = legendre.legder(eye, d, axis=0)
+            self._derivative.append(der * scale**d)
 
     def values(self, r: npt.ArrayLike, derivative: int = 0) -> FloatArray:
         """Matrix [len(r), size] of d^k P_j / dr^k at r (k = 0, 1, 2)."""
@@ -111,7 +113,7 @@ def angular_factor(n: int) -> float:
     return 2.0 * np.pi if n == 0 else np.pi
 
 
-def _bending_stiffness(
+def bending_stiffness(
     P: FloatArray, P1: FloatArray, P2: FloatArray, r: FloatArray, w: FloatArray, n: int, nu: float
 ) -> FloatArray:
     """Bending energy bilinear form per unit D and c_n, in the Legendre basis."""
@@ -155,7 +157,7 @@ def build_basis(model: DiskModel) -> PlateBasis:
     modes = []
     for n in range(disc.nodal_diameters + 1):
         cn = angular_factor(n)
-        K = D * cn * _bending_stiffness(P, P1, P2, q.r, q.w, n, nu)
+        K = D * cn * bending_stiffness(P, P1, P2, q.r, q.w, n, nu)
         M = rho_h * cn * (P * q.w[:, None]).T @ P
         M = 0.5 * (M + M.T)
         omega2, vecs = scipy.linalg.eigh(K, M, subset_by_index=(0, disc.nodal_circles + 1))

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from .critical import CriticalSpeed, critical_speeds
-from .eigen import eigenvalues, rad_s_from_rpm, zero_mode_tolerance
+from .eigen import eigenvalues, nearby_eigenvalues, rad_s_from_rpm, zero_mode_tolerance
 from .model import Discretisation, DiskModel
 from .system import DiskSystem, assemble
 from .zones import DIVERGENCE, Zone
@@ -37,6 +37,8 @@ CONVERGENCE_WARN = 1e-3
 #: Frequency window (Hz, and fraction) in which a zone's eigenvalue is sought.
 WINDOW_HZ = 3.0
 WINDOW_FRACTION = 0.25
+#: The partial solve's disc reaches this far off the imaginary axis at least (1/s).
+RE_MARGIN_1_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,8 @@ class Convergence:
     zone_edge_error: float
     unchecked_edges: int = 0
     details: tuple[dict[str, Any], ...] = ()
+    #: Partial eigen-solves the estimate made (not part of the map file).
+    local_solves: int = field(default=0, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         def num(x: float) -> float | None:
@@ -110,19 +114,28 @@ def richer_model(model: DiskModel) -> DiskModel:
     n = min(d.nodal_diameters + CONVERGENCE_EXTRA_DIAMETERS, 40)
     s = min(d.nodal_circles + (CONVERGENCE_EXTRA_CIRCLES if loaded else 0), 20)
     size = max(d.radial_basis_size, s + 4)
-    return dataclasses.replace(model, discretisation=Discretisation(n, s, size))
+    rich = Discretisation(n, s, size, guide_static_correction=d.guide_static_correction)
+    return dataclasses.replace(model, discretisation=rich)
 
 
-def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> float:
-    lam = eigenvalues(system, rad_s_from_rpm(rpm))
+def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> tuple[float, bool]:
+    """Largest growth rate (1/s) of the richer model near the zone's eigenvalue at ``rpm``,
+    and whether a partial solve (around the window) served instead of a dense one."""
     tol0 = zero_mode_tolerance(system)
+    omega = rad_s_from_rpm(rpm)
+    if zone.kind == DIVERGENCE:
+        target, win_hz = 0.0, 0.0
+    else:
+        target, win_hz = 2j * np.pi * f_hz, max(WINDOW_HZ, WINDOW_FRACTION * abs(f_hz))
+    margin = max(RE_MARGIN_1_S, 2.0 * abs(zone.max_growth_rate_1_s))
+    near = nearby_eigenvalues(system, omega, target, float(np.hypot(2 * np.pi * win_hz, margin)))
+    lam = near.eigenvalues if near.complete else eigenvalues(system, omega)
     lam = lam[(lam.imag >= -tol0) & (np.abs(lam) > tol0)]
     if zone.kind == DIVERGENCE:
         sel = np.abs(lam.imag) <= tol0
     else:
-        win = max(WINDOW_HZ, WINDOW_FRACTION * abs(f_hz))
-        sel = (lam.imag > tol0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= win)
-    return float(np.max(lam.real[sel], initial=-np.inf))
+        sel = (lam.imag > tol0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= win_hz)
+    return float(np.max(lam.real[sel], initial=-np.inf)), near.complete
 
 
 def estimate(
@@ -151,6 +164,7 @@ def estimate(
         crit_err = max(errs, default=float("nan"))
     edge_errs = []
     unchecked = 0
+    local = 0
     gtol = 1e-6
     for z in zones:
         for edge, inside_rpm, f_hz, closed in (
@@ -159,7 +173,8 @@ def estimate(
         ):
             if not closed or edge <= 0:
                 continue
-            g_rich = _growth(rich, edge, z, f_hz)
+            g_rich, partial = _growth(rich, edge, z, f_hz)
+            local += int(partial)
             if not math.isfinite(g_rich):
                 unchecked += 1
                 continue
@@ -181,4 +196,5 @@ def estimate(
         zone_edge_error=max(edge_errs, default=float("nan")),
         unchecked_edges=unchecked,
         details=tuple(details),
+        local_solves=local,
     )

@@ -27,15 +27,25 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .basis import PlateBasis, build_basis
-from .model import Discretisation, DiskModel, Guide
+import scipy.linalg
+
+from .basis import (
+    RIGID_LAMBDA2,
+    LegendreRadialBasis,
+    PlateBasis,
+    RadialModes,
+    angular_factor,
+    build_basis,
+    radial_quadrature,
+)
+from .model import DiskModel, Guide
 
 FloatArray = npt.NDArray[np.float64]
 
 #: Nodal diameters of the rich space the correction vectors are made of.
 STATIC_CORRECTION_DIAMETERS = 40
-#: Radial modes per n of the rich space at most (the model's own limit on nodal circles).
-RICH_CIRCLES = 20
+#: Legendre polynomials of the rich space's radial functions (at least the model's).
+RICH_RADIAL_SIZE = 30
 #: A correction direction whose Gram eigenvalue is below this fraction of the largest is
 #: dependent on the others (two pads at one point) and dropped.
 DEPENDENT_FRACTION = 1e-10
@@ -54,6 +64,8 @@ class StaticCorrection:
     rich: PlateBasis
     coefficients: FloatArray
     omega2: FloatArray
+    #: Plate stiffness of the rich coordinates per n (see :class:`StaticBasis`).
+    bending: tuple[FloatArray, ...] = ()
 
     @property
     def count(self) -> int:
@@ -62,15 +74,14 @@ class StaticCorrection:
     def radial_values(self, r: float, derivative: int = 0) -> FloatArray:
         """R_ns^(derivative)(r) of every rich mode: array [n, s]."""
         vander = self.rich.radial.values(np.array([r]), derivative)[0]
-        return np.stack([vander @ modes.coefficients for modes in self.rich.modes])
+        return np.matmul(vander, _stacked(self.rich))
 
     def values(self, r: float, theta: float, derivative: int = 0) -> FloatArray:
         """Each correction vector's deflection (or r-derivative) at (r, theta): [count]."""
         R = self.radial_values(r, derivative)
         n = np.arange(R.shape[0])[:, None]
-        cos, sin = np.cos(n * theta), np.sin(n * theta)
-        c = self.coefficients
-        return np.einsum("ns,nsj->j", R * cos, c[:, 0]) + np.einsum("ns,nsj->j", R * sin, c[:, 1])
+        trig = np.stack([R * np.cos(n * theta), R * np.sin(n * theta)], axis=1)  # [n, kind, s]
+        return trig.reshape(-1) @ self.coefficients.reshape(-1, self.count)
 
 
 def correction_loads(guide: Guide) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -81,87 +92,180 @@ def correction_loads(guide: Guide) -> tuple[FloatArray, FloatArray, FloatArray]:
     return pad_points(guide)
 
 
-def bases(model: DiskModel) -> tuple[PlateBasis, PlateBasis]:
-    """The model's own plate modes (n <= N, s <= S, as :func:`.basis.build_basis` gives
-    them) and the rich basis the correction vectors are made of: n = 0..max(N,
-    STATIC_CORRECTION_DIAMETERS), every radial Ritz mode the radial basis size allows (up
-    to the largest number of nodal circles a model may have), whose first modes ARE the
-    model's own (the eigen-solver's round-off differs with the number of modes asked)."""
+def bases(model: DiskModel) -> tuple[PlateBasis, StaticBasis]:
+    """The model's own plate modes (:func:`.basis.build_basis`) and the rich space the
+    correction vectors are made of.
+
+    The rich space: for n = 0..max(N, STATIC_CORRECTION_DIAMETERS), the Legendre
+    polynomials up to degree RICH_RADIAL_SIZE - 1 (a pad's load is, per n, a ring load
+    whose static deflection has a jump in its third derivative at the pad's radius:
+    polynomials resolve it slowly, so more than the plate modes need). Its coordinates are
+    the model's own modes of that n (exactly, so they stay the model's coordinates) and an
+    M-orthonormal basis of their M-orthogonal complement that diagonalises the plate
+    stiffness there (the modes left out). The plate stiffness of the whole space is kept
+    per n (``bending``): the model's modes are Ritz modes of the smaller polynomial space,
+    so they couple (slightly) to the complement.
+    """
     d = model.discretisation
     own = build_basis(model)
-    rich_disc = Discretisation(
-        max(d.nodal_diameters, STATIC_CORRECTION_DIAMETERS),
-        min(d.radial_basis_size - 4, RICH_CIRCLES),
-        d.radial_basis_size,
-        guide_static_correction=False,
+    g = model.geometry
+    size = max(RICH_RADIAL_SIZE, d.radial_basis_size)
+    radial = LegendreRadialBasis(g.inner_radius_m, g.outer_radius_m, size)
+    q = radial_quadrature(g.inner_radius_m, g.outer_radius_m)
+    P, P1, P2 = (radial.values(q.r, k) for k in (0, 1, 2))
+    D, rho_h, nu = model.flexural_rigidity, model.mass_per_area, model.material.poisson_ratio
+    modes, bending = [], []
+    B0, B1, B2 = _bending_parts(P, P1, P2, q.r, q.w, nu)
+    M1 = rho_h * (P * q.w[:, None]).T @ P
+    M1 = 0.5 * (M1 + M1.T)
+    L1 = np.linalg.cholesky(M1)
+    for n in range(max(d.nodal_diameters, STATIC_CORRECTION_DIAMETERS) + 1):
+        cn = angular_factor(n)
+        K = D * cn * (B0 + n * n * B1 + n**4 * B2)
+        M = cn * M1
+        L = np.sqrt(cn) * L1  # M = L L^T; x = L^T u has |x| = |u|_M
+        if n <= d.nodal_diameters:
+            R = np.zeros((size, d.nodal_circles + 1))
+            R[: d.radial_basis_size] = own.modes[n].coefficients
+            R_omega2 = own.modes[n].omega2
+        else:
+            R, R_omega2 = np.zeros((size, 0)), np.zeros(0)
+        # Complement: orthonormal in x, back to coefficients.
+        X = L.T @ R
+        Qx, _ = np.linalg.qr(X, mode="complete")
+        Z = scipy.linalg.solve_triangular(L.T, Qx[:, R.shape[1] :], lower=False)
+        KZ = Z.T @ K @ Z
+        w2, Y = np.linalg.eigh(0.5 * (KZ + KZ.T))
+        T = Z @ Y
+        lambda2 = np.sqrt(np.abs(w2) * rho_h / D) * g.outer_radius_m**2
+        w2 = np.where(lambda2 < RIGID_LAMBDA2, 0.0, w2)  # round-off of a rigid motion
+        H = np.hstack([R, T])
+        modes.append(RadialModes(n=n, omega2=np.concatenate([R_omega2, w2]), coefficients=H))
+        KH = H.T @ K @ H
+        bending.append(0.5 * (KH + KH.T))
+    rich = PlateBasis(
+        model=model, radial=radial, quadrature=q, modes=tuple(modes), tabulated=(P, P1, P2)
     )
-    rich = build_basis(dataclasses.replace(model, discretisation=rich_disc))
-    keep = d.nodal_circles + 1
-    modes = tuple(
-        dataclasses.replace(
-            m,
-            omega2=np.concatenate([own.modes[m.n].omega2, m.omega2[keep:]]),
-            coefficients=np.hstack([own.modes[m.n].coefficients, m.coefficients[:, keep:]]),
-        )
-        if m.n <= d.nodal_diameters
-        else m
-        for m in rich.modes
-    )
-    return own, dataclasses.replace(rich, modes=modes)
+    return own, StaticBasis(rich, tuple(bending), d.nodal_diameters, d.nodal_circles)
 
 
-def static_correction(model: DiskModel, rich: PlateBasis) -> StaticCorrection | None:
+def _bending_parts(
+    P: FloatArray, P1: FloatArray, P2: FloatArray, r: FloatArray, w: FloatArray, nu: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The bending form of :func:`.basis.bending_stiffness` as B0 + n^2 B1 + n^4 B2 (per
+    unit D and c_n), so that every n costs a sum, not a quadrature."""
+    rr, ww = r[:, None], w[:, None]
+    L0 = P2 + P1 / rr
+    L2 = P / rr**2
+    A0 = P1 / rr
+    tw = P1 / rr - P / rr**2
+
+    def form(X: FloatArray, Y: FloatArray) -> FloatArray:
+        return (X * ww).T @ Y
+
+    B0 = form(L0, L0) - (1.0 - nu) * (form(P2, A0) + form(A0, P2))
+    B1 = -(form(L0, L2) + form(L2, L0)) + (1.0 - nu) * (form(P2, L2) + form(L2, P2))
+    B1 = B1 + 2.0 * (1.0 - nu) * form(tw, tw)
+    B2 = form(L2, L2)
+    return tuple(0.5 * (B + B.T) for B in (B0, B1, B2))  # type: ignore[return-value]
+
+
+def _stacked(basis: PlateBasis) -> FloatArray:
+    """Radial mode coefficients of every n of ``basis``: [n, size, s]."""
+    return np.stack([m.coefficients for m in basis.modes])
+
+
+def membrane_blocks(
+    corr: StaticCorrection, sigma_r: FloatArray, sigma_t: FloatArray, h: float
+) -> list[FloatArray]:
+    """:func:`.basis.membrane_stiffness` of a stress field at the rich quadrature nodes, for
+    every n of the rich space at once."""
+    rich = corr.rich
+    q = rich.quadrature
+    C = _stacked(rich)
+    R = np.matmul(rich.tabulated[0], C)  # [n, points, s]
+    R1 = np.matmul(rich.tabulated[1], C)
+    n = np.arange(C.shape[0])
+    cn = np.where(n == 0, 2.0 * np.pi, np.pi)[:, None, None]
+    wr = (h * q.w * sigma_r)[None, :, None] * cn
+    wt = (h * q.w * sigma_t / q.r**2)[None, :, None] * cn * (n * n)[:, None, None]
+    K = np.matmul(np.swapaxes(R1 * wr, 1, 2), R1) + np.matmul(np.swapaxes(R * wt, 1, 2), R)
+    return list(0.5 * (K + np.swapaxes(K, 1, 2)))
+
+
+@dataclass(frozen=True)
+class StaticBasis:
+    """The rich space of :func:`bases`: ``plate`` its coordinates per n (the first
+    ``circles + 1`` of n <= ``diameters`` are the model's own modes), ``bending[n]`` the
+    plate stiffness in them (rad^2/s^2, per unit modal mass)."""
+
+    plate: PlateBasis
+    bending: tuple[FloatArray, ...]
+    diameters: int
+    circles: int
+
+
+def static_correction(model: DiskModel, space: StaticBasis) -> StaticCorrection | None:
     """The correction vectors of ``model``'s guide pads (None: no pad loads the plate)."""
-    d = model.discretisation
     pads = [g for g in model.guides if g.stiffness_n_m > 0 or g.damping_n_s_m > 0]
     if not pads:
         return None
+    rich = space.plate
     n_rich = len(rich.modes)
     s_rich = rich.modes[0].omega2.size
     omega2 = np.stack([m.omega2 for m in rich.modes])  # [n, s]
-    truncated = omega2 > 0
-    truncated[: d.nodal_diameters + 1, : d.nodal_circles + 1] = False
-    inv = np.where(truncated, 1.0 / np.where(omega2 > 0, omega2, 1.0), 0.0)
+    left_out = omega2 > 0
+    left_out[: space.diameters + 1, : space.circles + 1] = False
+    inv = np.where(left_out, 1.0 / np.where(omega2 > 0, omega2, 1.0), 0.0)
     n = np.arange(n_rich)[:, None]
+    coefficients = _stacked(rich)  # [n, size, s]
     cols = []
     for g in pads:
         r, t, w = correction_loads(g)
-        vander = rich.radial.values(r)  # [points, size]
-        R = np.einsum("pk,nks->nps", vander, np.stack([m.coefficients for m in rich.modes]))
-        load_c = np.einsum("nps,p,np->ns", R, w, np.cos(n * t[None, :]))
-        load_s = np.einsum("nps,p,np->ns", R, w, np.sin(n * t[None, :]))
+        R = np.matmul(rich.radial.values(r), coefficients)  # [n, points, s]
+        load_c = np.sum(R * (w * np.cos(n * t[None, :]))[:, :, None], axis=1)
+        load_s = np.sum(R * (w * np.sin(n * t[None, :]))[:, :, None], axis=1)
         load_s[0] = 0.0
+        # The static deflection of the left-out modes: each is K-orthogonal to the others.
         cols.append(np.stack([load_c * inv, load_s * inv], axis=1))  # [n, kind, s]
     C = np.stack(cols, axis=-1)  # [n, kind, s, pads]
     flat = C.reshape(-1, len(pads))
-    gram = flat.T @ flat
+    gram = flat.T @ flat  # the rich coordinates are M-orthonormal
     vals, vecs = np.linalg.eigh(gram)
     keep = vals > DEPENDENT_FRACTION * float(np.max(vals, initial=0.0))
     if not np.any(keep):
         return None
-    Q = flat @ (vecs[:, keep] / np.sqrt(vals[keep]))  # mass-orthonormal
-    w2 = np.repeat(omega2[:, None, :], 2, axis=1).reshape(-1)
-    k_q = Q.T @ (w2[:, None] * Q)
+    Q = (flat @ (vecs[:, keep] / np.sqrt(vals[keep]))).reshape(n_rich, 2, s_rich, -1)
+    k_q = _inner(Q, space.bending)
     lam, U = np.linalg.eigh(0.5 * (k_q + k_q.T))
     Q = Q @ U
     # A sign convention, for reproducible vectors: the largest coordinate positive.
-    big = np.argmax(np.abs(Q), axis=0)
-    Q = Q * np.where(Q[big, np.arange(Q.shape[1])] < 0, -1.0, 1.0)
-    coef = Q.reshape(n_rich, 2, s_rich, -1)
-    return StaticCorrection(rich=rich, coefficients=coef, omega2=lam)
+    flatq = Q.reshape(-1, Q.shape[-1])
+    big = np.argmax(np.abs(flatq), axis=0)
+    Q = Q * np.where(flatq[big, np.arange(flatq.shape[1])] < 0, -1.0, 1.0)
+    return StaticCorrection(rich=rich, coefficients=Q, omega2=lam, bending=space.bending)
+
+
+def _inner(c: FloatArray, blocks: list[FloatArray] | tuple[FloatArray, ...]) -> FloatArray:
+    """sum over n and cos/sin of c[n, kind]^T X_n c[n, kind]: [count, count]."""
+    X = np.stack(blocks)  # [n, s, s]
+    Xc = np.matmul(X[:, None], c)  # [n, kind, s, j]
+    return np.einsum("nksi,nksj->ij", c, Xc, optimize=True)
 
 
 def project_blocks(
-    corr: StaticCorrection, blocks: list[FloatArray], retained_circles: int, retained_n: int
+    corr: StaticCorrection,
+    blocks: list[FloatArray] | tuple[FloatArray, ...],
+    retained_circles: int,
+    retained_n: int,
 ) -> tuple[FloatArray, FloatArray]:
     """A matrix that is block-diagonal per n in the rich space (the same block X_n for cos
     and sin, not coupling them), projected: the retained-by-correction part
     [n <= N, kind, s <= S, j] and the correction-by-correction part [j, j']."""
     c = corr.coefficients
-    cross = np.stack(
-        [np.einsum("as,ksj->kaj", blocks[n][: retained_circles + 1], c[n]) for n in range(retained_n + 1)]
-    )
-    inner = sum(np.einsum("ksi,st,ktj->ij", c[n], blocks[n], c[n]) for n in range(len(blocks)))
+    X = np.stack(blocks[: retained_n + 1])[:, None, : retained_circles + 1, :]
+    cross = np.matmul(X, c[: retained_n + 1])  # [n, kind, s, j]
+    inner = _inner(c, blocks)
     return cross, 0.5 * (inner + inner.T)
 
 
@@ -169,14 +273,17 @@ def project_diagonal(corr: StaticCorrection, diag: FloatArray) -> FloatArray:
     """sum over rich modes of diag[n, s] c_i c_j (a matrix diagonal in the rich space,
     equal for cos and sin)."""
     c = corr.coefficients
-    return np.einsum("nksi,ns,nksj->ij", c, diag, c)
+    flat = c.reshape(-1, corr.count)
+    weight = np.broadcast_to(diag[:, None, :], c.shape[:3]).reshape(-1)
+    return (flat * weight[:, None]).T @ flat
 
 
 def project_rotation(corr: StaticCorrection, weight: FloatArray) -> FloatArray:
     """The theta-derivative-like coupling T[c, s] = n w, T[s, c] = -n w (weight w[n, s])
     between correction vectors."""
     c = corr.coefficients
-    n = np.arange(c.shape[0])[:, None] * weight
-    return np.einsum("nsi,ns,nsj->ij", c[:, 0], n, c[:, 1]) - np.einsum(
-        "nsi,ns,nsj->ij", c[:, 1], n, c[:, 0]
-    )
+    nw = (np.arange(c.shape[0])[:, None] * weight).reshape(-1)
+    cos = c[:, 0].reshape(-1, corr.count)
+    sin = c[:, 1].reshape(-1, corr.count)
+    a = (cos * nw[:, None]).T @ sin
+    return a - a.T

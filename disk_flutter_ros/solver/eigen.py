@@ -70,19 +70,22 @@ def eigenvalues(system: DiskSystem, omega: float) -> ComplexArray:
 #: Krylov steps of :func:`nearby_eigenvalues` at most (shift-invert Arnoldi, no restart),
 #: and the steps after which convergence is checked.
 NEARBY_MAX_STEPS = 40
-NEARBY_CHECKS = (10, 16, 24, 32, 40)
+NEARBY_CHECKS = (8, 12, 18, 26, 40)
 #: A Ritz value of the shift-inverted operator is converged when its residual is below
-#: this fraction of its magnitude.
-NEARBY_RESIDUAL = 1e-11
+#: this fraction of its magnitude (the eigenvalue is then good to about this fraction of
+#: its distance to the target: well below the zone search's 1e-6 1/s).
+NEARBY_RESIDUAL = 1e-9
+#: A Ritz value beyond the radius that vouches for it (nearer ones come first) needs only
+#: this much.
+NEARBY_BEYOND_RESIDUAL = 1e-6
 
 
 @dataclass(frozen=True)
 class NearbyEigen:
     """Eigenvalues of the first-order system near a target, from :func:`nearby_eigenvalues`.
 
-    ``eigenvalues`` (rad/s) lie within ``radius`` of ``target``; ``vectors[:, j]`` is the
-    modal-coordinate part q of right eigenvector j (unit 2-norm). ``complete``: every
-    converged Ritz value within the radius is listed and a converged one lies beyond it
+    ``eigenvalues`` (rad/s) lie within ``radius`` of ``target``. ``complete``: every
+    Ritz value within the radius converged and a settled one lies beyond it
     (shift-invert Arnoldi finds the eigenvalues nearest the target first, so then none
     within the radius is missing); when False the caller must use :func:`eigenvalues`.
     """
@@ -90,7 +93,6 @@ class NearbyEigen:
     target: complex
     radius: float
     eigenvalues: ComplexArray
-    vectors: ComplexArray
     complete: bool
 
 
@@ -99,10 +101,10 @@ def nearby_eigenvalues(
 ) -> NearbyEigen:
     """Eigenvalues (rad/s) within ``radius`` of ``target`` at speed ``omega`` (rad/s).
 
-    Shift-invert Arnoldi on the first-order system: (A - sigma I)^-1 applied through one LU
-    of the quadratic pencil sigma^2 I + sigma (G + C) + K (size m, not 2 m), a few tens of
+    Shift-invert Arnoldi on the first-order system: (A - sigma I)^-1 applied through the
+    quadratic pencil P = sigma^2 I + sigma (G + C) + K (size m, not 2 m), a few tens of
     Krylov steps from a fixed start vector (deterministic). A fraction of a dense
-    :func:`eigenvalues` solve for a dense spectrum's neighbourhood; the zone search uses it
+    :func:`eigenvalues` solve for a neighbourhood of the spectrum; the zone search uses it
     between the samples it keeps, which are always dense solves.
     """
     m = system.size
@@ -110,64 +112,55 @@ def nearby_eigenvalues(
     K = system.stiffness(omega)
     D = system.gyroscopic(omega) + system.damping()
     eye = np.eye(m)
-    pencil = sigma * sigma * eye + sigma * D + K
-    empty = NearbyEigen(sigma, radius, np.zeros(0, complex), np.zeros((m, 0), complex), False)
-    try:
-        inv = np.linalg.inv(pencil)
-    except np.linalg.LinAlgError:
+    empty = NearbyEigen(sigma, radius, np.zeros(0, complex), False)
+    # (A - sigma I)^-1 [u; v] = [q; u + sigma q], q = -P^-1 ((D + sigma I) u + v).
+    getrf, getrs = scipy.linalg.get_lapack_funcs(("getrf", "getrs"), dtype=np.complex128)
+    lu, piv, info = getrf(sigma * sigma * eye + sigma * D + K)
+    if info != 0 or not np.all(np.isfinite(lu)):
         return empty  # the target is an eigenvalue: let the caller solve densely
-    if not np.all(np.isfinite(inv)):
-        return empty
-    # (A - sigma I)^-1 [u; v] = [q; u + sigma q], q = -P^-1 (v + (D + sigma I) u).
-    from_v = -inv
-    from_u = from_v @ (D + sigma * eye)
-
-    def op(x: ComplexArray) -> ComplexArray:
-        u, v = x[:m], x[m:]
-        q = from_u @ u + from_v @ v
-        return np.concatenate([q, u + sigma * q])
-
+    shifted = D + sigma * eye
     n = 2 * m
     steps = min(NEARBY_MAX_STEPS, n - 1)
     V = np.zeros((n, steps + 1), dtype=complex)
+    Vc = np.zeros((steps + 1, n), dtype=complex)  # rows: conjugates of V's columns
     H = np.zeros((steps + 1, steps), dtype=complex)
     start = np.cos(np.arange(1, n + 1) * 0.7548776662) + 0.3 * np.sin(np.arange(n) * 1.3)
     V[:, 0] = start / np.linalg.norm(start)
-    checks = [k for k in NEARBY_CHECKS if k < steps] + [steps]
+    Vc[0] = V[:, 0].conj()
+    checks = {k for k in NEARBY_CHECKS if k < steps} | {steps}
     for k in range(steps):
-        w = op(V[:, k])
-        basis = V[:, : k + 1]
-        for _ in range(2):  # classical Gram-Schmidt, twice (DGKS)
-            h = (w.conj() @ basis).conj()
-            w = w - basis @ h
-            H[: k + 1, k] += h
-        beta = float(np.linalg.norm(w))
+        x = V[:, k]
+        q, _ = getrs(lu, piv, shifted @ x[:m] + x[m:])
+        q = -q
+        w = np.concatenate([q, x[:m] + sigma * q])
+        h = Vc[: k + 1] @ w
+        w -= V[:, : k + 1] @ h
+        h2 = Vc[: k + 1] @ w  # classical Gram-Schmidt, twice (DGKS)
+        w -= V[:, : k + 1] @ h2
+        H[: k + 1, k] = h + h2
+        beta = float(np.sqrt(np.vdot(w, w).real))
         H[k + 1, k] = beta
         breakdown = beta <= 1e-14 * float(np.abs(H[: k + 1, k]).max(initial=1e-300))
         if not breakdown:
             V[:, k + 1] = w / beta
+            Vc[k + 1] = V[:, k + 1].conj()
         if k + 1 not in checks and not breakdown:
             continue
         size = k + 1
         nu, Y = np.linalg.eig(H[:size, :size])
-        Y = Y / np.linalg.norm(Y, axis=0, keepdims=True)
-        residual = beta * np.abs(Y[size - 1, :])
+        residual = beta * np.abs(Y[size - 1, :]) / np.linalg.norm(Y, axis=0)
         ok = np.isfinite(nu) & (np.abs(nu) > 0)
-        converged = ok & (residual <= NEARBY_RESIDUAL * np.where(ok, np.abs(nu), 1.0))
-        lam = sigma + np.where(ok, 1.0 / np.where(ok, nu, 1.0), np.inf)
-        dist = np.abs(lam - sigma)
+        scale = np.where(ok, np.abs(nu), 1.0)
+        converged = ok & (residual <= NEARBY_RESIDUAL * scale)
+        settled = ok & (residual <= NEARBY_BEYOND_RESIDUAL * scale)
+        lam = sigma + 1.0 / np.where(ok, nu, np.inf)
+        dist = np.where(ok, np.abs(lam - sigma), np.inf)
         inside = dist <= radius
-        complete = bool(
-            breakdown
-            or (np.all(converged[inside & ok]) and np.any(converged & (dist > radius)))
-        )
+        complete = bool(breakdown or (np.all(converged[inside]) and np.any(settled & ~inside)))
         if complete or size == steps:
             sel = np.flatnonzero(converged & inside)
-            X = V[:m, :size] @ Y[:, sel]
-            norms = np.linalg.norm(X, axis=0, keepdims=True)
-            X = X / np.where(norms > 0, norms, 1.0)
             order = np.argsort(lam[sel].imag)
-            return NearbyEigen(sigma, radius, lam[sel][order], X[:, order], complete)
+            return NearbyEigen(sigma, radius, lam[sel][order], complete)
     return empty
 
 

@@ -102,6 +102,8 @@ class FlutterMap:
     interlacing: InterlacingCheck
     warnings: tuple[str, ...] = ()
     eigen_solves: int = 0
+    #: Partial eigen-solves (a frequency window, between the dense ``eigen_solves``).
+    local_eigen_solves: int = 0
     #: Error estimate of the discretisation (a richer basis at the critical speeds and
     #: zone edges); None for maps written before it existed.
     convergence: Convergence | None = None
@@ -224,6 +226,7 @@ class FlutterMap:
             "interlacing": self.interlacing.to_dict(),
             "warnings": list(self.warnings),
             "eigen_solves": self.eigen_solves,
+            "local_eigen_solves": self.local_eigen_solves,
             "convergence": None if self.convergence is None else self.convergence.to_dict(),
             "branches": [b.to_dict() for b in self.branches],
         }
@@ -288,6 +291,7 @@ class FlutterMap:
                 ),
                 warnings=tuple(str(w) for w in d["warnings"]),
                 eigen_solves=int(d.get("eigen_solves", 0)),
+                local_eigen_solves=int(d.get("local_eigen_solves", 0)),
                 convergence=(
                     Convergence.from_dict(d["convergence"])
                     if d.get("convergence") is not None

@@ -30,6 +30,7 @@ from .basis import PlateBasis, angular_factor, build_basis, membrane_stiffness
 from .correction import (
     StaticCorrection,
     bases,
+    membrane_blocks,
     project_blocks,
     project_diagonal,
     project_rotation,
@@ -272,8 +273,8 @@ def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
     if model.discretisation.guide_static_correction and any(
         g.stiffness_n_m > 0 or g.damping_n_s_m > 0 for g in model.guides
     ):
-        own, rich = bases(model)
-        corr = static_correction(model, rich)
+        own, space = bases(model)
+        corr = static_correction(model, space)
         if corr is not None:
             basis = own
     basis = basis if basis is not None else build_basis(model)
@@ -378,7 +379,7 @@ def _with_correction(
     sc, si, so = stresses
     n_rich = len(rich.modes)
     for key, stress in (("k_centrifugal", sc), ("k_edge_inner", si), ("k_edge_outer", so)):
-        rich_blocks = [membrane_stiffness(rich, n, *stress) for n in range(n_rich)]
+        rich_blocks = membrane_blocks(corr, *stress, h)
         cross, inner = project_blocks(corr, rich_blocks, S, N)
         out[key] = extend(parts[key], cross, inner)
     if pre_quadrature is None:
@@ -392,7 +393,10 @@ def _with_correction(
     damping = 2.0 * zeta * np.sqrt(omega2_rich)
     ones = np.ones_like(omega2_rich)
     out["plate_omega2"] = np.concatenate([parts["plate_omega2"], corr.omega2])
-    out["k_plate"] = np.diag(out["plate_omega2"])
+    # The plate modes are Ritz modes of fewer polynomials than the rich space: they couple
+    # (slightly) to the correction vectors through the plate stiffness.
+    cross, _ = project_blocks(corr, list(corr.bending), S, N)
+    out["k_plate"] = extend(parts["k_plate"], cross, np.diag(corr.omega2))
     out["n_squared"] = extend(parts["n_squared"], None, project_diagonal(corr, n2))
     out["theta_derivative"] = extend(parts["theta_derivative"], None, project_rotation(corr, ones))
     out["c_modal"] = extend(parts["c_modal"], None, project_diagonal(corr, damping))

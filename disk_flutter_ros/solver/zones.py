@@ -39,6 +39,7 @@ from .eigen import (
     ModeSet,
     eigenvalues,
     mode_shares,
+    nearby_eigenvalues,
     next_label,
     physical_eigenvalues,
     rad_s_from_rpm,
@@ -81,6 +82,11 @@ SEED_OFFSET_RPM = 1.0
 SOLVE_BUDGET_FLOOR = 200
 #: A valley of an unstable branch's growth rate is sampled down to this width (rpm).
 DIP_WIDTH_RPM = 2.0
+#: Between its samples the search looks at a frequency window with a partial solve
+#: (:func:`.eigen.nearby_eigenvalues`); its disc reaches this many times the largest
+#: |growth rate| seen in that window at the nearest samples, plus RE_MARGIN_1_S.
+RE_MARGIN_FACTOR = 1.5
+RE_MARGIN_1_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -181,13 +187,16 @@ class ZoneSearch:
 
     ``unresolved_rpm``: widest interval whose two samples still disagree when the solve
     budget ran out (0: every edge is bracketed to the tolerance). ``det_roots_rpm``: speeds
-    where det K(Omega) changes sign (a real eigenvalue crosses zero).
+    where det K(Omega) changes sign (a real eigenvalue crosses zero). ``evaluations`` are
+    dense solves (every eigenvalue: the samples), ``local_evaluations`` partial ones.
     """
 
     zones: list[Zone]
     evaluations: int
     unresolved_rpm: float = 0.0
     det_roots_rpm: tuple[float, ...] = ()
+    #: Partial eigen-solves (a frequency window between samples), besides ``evaluations``.
+    local_evaluations: int = 0
 
 
 class _Probe:
@@ -197,6 +206,7 @@ class _Probe:
         self.system, self.opts = system, opts
         self.tol0 = zero_mode_tolerance(system)
         self.evaluations = 0
+        self.local_evaluations = 0
         self._all: dict[float, ComplexArray] = {}
         self._sorted: list[float] = []
         self.n_max = int(system.dofs.n.max())
@@ -209,6 +219,43 @@ class _Probe:
             self._all[rpm] = lam[np.abs(lam) > self.tol0]
             bisect.insort(self._sorted, rpm)
         return self._all[rpm]
+
+    def near(self, rpm: float, f_hz: float, half_hz: float) -> ComplexArray:
+        """The oscillating eigenvalues (omega > 0) within ``half_hz`` of ``f_hz`` at ``rpm``:
+        from the sample there if there is one, else from a partial solve around the window
+        (a dense solve, kept as a sample, if the partial one cannot vouch for the window).
+
+        Only the search's own steps between samples use this; the samples, on which the
+        zones are built and checked, are always dense solves.
+        """
+        if rpm in self._all:
+            lam = self._all[rpm]
+        else:
+            margin = RE_MARGIN_FACTOR * self._growth_scale(rpm, f_hz, half_hz) + RE_MARGIN_1_S
+            radius = math.hypot(2 * np.pi * half_hz, margin)
+            got = nearby_eigenvalues(self.system, rad_s_from_rpm(rpm), 2j * np.pi * f_hz, radius)
+            self.local_evaluations += 1
+            lam = got.eigenvalues if got.complete else self.all(rpm)
+        f = lam.imag / (2 * np.pi)
+        return lam[(lam.imag > self.tol0) & (np.abs(f - f_hz) <= half_hz)]
+
+    def _growth_scale(self, rpm: float, f_hz: float, half_hz: float) -> float:
+        """Largest |sigma| of the oscillating eigenvalues in the window at the samples
+        next to ``rpm`` (1/s)."""
+        i = bisect.bisect_left(self._sorted, rpm)
+        out = 0.0
+        for k in (i - 1, i):
+            if 0 <= k < len(self._sorted):
+                lam = self._all[self._sorted[k]]
+                f = lam.imag / (2 * np.pi)
+                sel = (lam.imag > self.tol0) & (np.abs(f - f_hz) <= 2 * half_hz + LINK_HZ)
+                out = max(out, float(np.max(np.abs(lam.real[sel]), initial=0.0)))
+        return out
+
+    def flutter_growth_local(self, rpm: float, f_hz: float, window: float) -> float:
+        """:meth:`flutter_growth_near` from :meth:`near` (for the steps between samples)."""
+        lam = self.near(rpm, f_hz, window)
+        return float(np.max(lam.real, initial=-np.inf))
 
     def from_modeset(self, ms: ModeSet) -> None:
         if ms.speed_rpm not in self._all:
@@ -573,11 +620,13 @@ def _chase(probe: _Probe, meet: _Meeting, steps: int = CHASE_STEPS) -> None:
         w = (x - a) / (b - a)
         fp = fa[0] + w * (fb[0] - fa[0])
         fn = fa[1] + w * (fb[1] - fa[1])
-        lam = probe.all(x)
-        f = lam.imag / (2 * np.pi)
         half = LINK_HZ + abs(fp - fn) + LINK_CURVATURE * probe.n_max * (b - a) / 60.0
-        near = (lam.imag > probe.tol0) & (np.abs(f - 0.5 * (fp + fn)) <= half)
-        idx = np.flatnonzero(near)
+        lam = probe.near(x, 0.5 * (fp + fn), half)
+        if np.any(lam.real > probe.opts.growth_tolerance_1_s):
+            # An unstable eigenvalue where the branches meet: a sample for the search.
+            probe.all(x)
+        f = lam.imag / (2 * np.pi)
+        idx = np.arange(lam.size)
         sign = np.zeros(0, dtype=np.int64)
         if idx.size >= 2 and not np.any(lam.real[idx] > probe.opts.growth_tolerance_1_s):
             sign = _energy_signs(probe.system, rad_s_from_rpm(x), lam[idx])
@@ -671,7 +720,7 @@ class _Search:
                 win = p.window_hz(f_hz, x1 - x0)
 
                 def ff(x: float, f_hz: float = f_hz, win: float = win) -> float:
-                    g = p.flutter_growth_near(x, f_hz, win) - self.gtol
+                    g = p.flutter_growth_local(x, f_hz, win) - self.gtol
                     return g if math.isfinite(g) else math.nan
 
                 return self._locate(ff, x0, x1, side == 0)
@@ -733,6 +782,10 @@ class _Search:
             m = 0.5 * (x0 + x1)
             self.probe.all(m)
             return m, m
+        # The bracket's ends become samples (dense solves): the search checks both sides
+        # of them again, so a step between samples that misjudged costs solves, not a zone.
+        self.probe.all(a)
+        self.probe.all(b)
         return (min(a, b), max(a, b))
 
 
@@ -859,7 +912,7 @@ def find_zones(
     ]
     zones += [_flutter_zone(probe, speeds, ch, sets) for ch in chains]
     zones.sort(key=lambda z: (z.start_rpm, z.end_rpm))
-    return ZoneSearch(zones, probe.evaluations, unresolved, tuple(roots))
+    return ZoneSearch(zones, probe.evaluations, unresolved, tuple(roots), probe.local_evaluations)
 
 
 def _edges(speeds: list[float], i0: int, i1: int) -> tuple[float, float, bool, bool]:
@@ -916,10 +969,9 @@ def _flutter_zone(
         f_lo, f_hi = ch[0][1].imag / (2 * np.pi), ch[-1][1].imag / (2 * np.pi)
         for x in np.linspace(start, end, 5)[1:-1]:
             f = f_lo + (f_hi - f_lo) * (float(x) - start) / (end - start)
-            lam = probe.all(float(x))
-            sel = lam.imag > probe.tol0
-            if np.any(sel):
-                j = np.flatnonzero(sel)[np.argmin(np.abs(lam.imag[sel] / (2 * np.pi) - f))]
+            lam = probe.near(float(x), f, LINK_HZ + abs(f_hi - f_lo))
+            if lam.size:
+                j = int(np.argmin(np.abs(lam.imag / (2 * np.pi) - f)))
                 cand.append((float(x), complex(lam[j])))
     peak_rpm, peak = max(cand, key=lambda c: c[1].real)
     f0 = ch[0][1].imag / (2 * np.pi)
