@@ -144,17 +144,17 @@ def test_large_thin_saw_splits_flutter_from_divergence_at_the_stable_gaps():
     kinds = [
         (z.kind, round(z.start_rpm), round(z.end_rpm)) for z in fmap.zones if z.start_rpm < 1050
     ]
-    # Independent reference (dense scan of the Chebyshev model): divergence 608.5-703.9,
-    # flutter 750.2-823.0, divergence 828.5-929.6, flutter 909.1-939.1 and 942.5-1023.9,
-    # divergence from 1024.25 (the kinds alternate, with stable gaps 823-828.5 and
-    # 939.1-942.5 between).
+    # Independent reference (dense scan of the Chebyshev model, with its own static
+    # correction of the two guides): divergence 608.5-684.1, flutter 749.3-813.6,
+    # divergence 828.5-901.7, flutter 904.5-1013.2, divergence from 1024.25 (the kinds
+    # alternate, with stable gaps 813.6-828.5, 901.7-904.5 and 1013.2-1024.25 between).
     assert [k[0] for k in kinds] == [
-        "divergence", "flutter", "divergence", "flutter", "flutter", "divergence"
+        "divergence", "flutter", "divergence", "flutter", "divergence"
     ]  # fmt: skip
     d = fmap.to_dict()
     assert all(z["kind"] == "flutter" for z in d["flutter_zones"])
     assert all(z["kind"] == "divergence" for z in d["divergence_zones"])
-    for speed in (825.0, 940.5):
+    for speed in (820.0, 903.0, 1018.0):
         assert fmap.zone_at(speed) is None, speed
 
 
@@ -172,9 +172,11 @@ def test_rim_compression_beyond_buckling_is_covered_with_the_right_kinds():
         kinds = {z.kind for z in fmap.zones if z.contains(float(x))}
         assert not flutter or "flutter" in kinds, x
         assert not divergence or "divergence" in kinds, x
-    # The reference's divergence ends at 6422.76 rpm (a real pair turns complex there).
+    # Where the reference's divergence ends (with the guides' static correction it runs
+    # past 7000 rpm; the plain N = 4, S = 1 basis ended it at 6422.76 rpm).
+    end = reference_unstable_intervals(ref_disk, 6000.0, 7000.0)["divergence"][-1][1]
     div = union(fmap.zones, "divergence", 0.0, 7000.0)
-    assert div[0][0] == 0.0 and abs(div[-1][1] - 6422.76) <= tolerance(6422.76)
+    assert div[0][0] == 0.0 and abs(div[-1][1] - end) <= tolerance(end)
     if any(abs(s - e) > 0 for s, e in div[1:]):
         pytest.fail(f"a stable gap inside the buckled range: {div}")
     assert any("solve budget" in w for w in fmap.warnings) or len(div) == 1
@@ -353,27 +355,80 @@ def test_every_allowed_radial_basis_size_gives_finite_accurate_modes_or_a_clear_
 # -- convergence you can see ----------------------------------------------------------------
 
 
-def test_the_map_reports_its_convergence_and_warns_above_a_tenth_of_a_percent(
-    default_map, default_model, tmp_path
-):
-    """The default disk's guided critical speeds against a much richer basis (N = 16,
-    S = 7: 0.27 % off at N = 8) must be flagged: the map's own estimate (one richer basis)
-    is of the same order and above the 0.1 % warning level."""
+def test_the_map_reports_its_convergence_and_warns_above_a_tenth_of_a_percent(default_model):
+    """Without the guides' static correction the default disk's guided critical speeds are
+    0.27 % off a much richer basis (N = 16, S = 7): the map's own estimate (one richer
+    basis) must be of the same order and above the 0.1 % warning level."""
+    import dataclasses
+
+    from disk_flutter_ros.solver.critical import critical_speeds
+
+    plain = Discretisation(8, 3, 18, guide_static_correction=False)
+    model = dataclasses.replace(default_model, discretisation=plain)
+    fmap = compute_map(model)
+    conv = fmap.convergence
+    assert conv is not None
+    richer = Discretisation(16, 7, 18, guide_static_correction=False)
+    rich = assemble(dataclasses.replace(default_model, discretisation=richer))
+    ref = np.array([c.rpm for c in critical_speeds(rich, rad_s_from_rpm(3100.0))])
+    got = np.array([c.rpm for c in fmap.critical_speeds])
+    true = float(np.max(np.abs(got - ref[: got.size]) / ref[: got.size]))
+    assert true > 1e-3
+    assert true / 3 <= conv.critical_speed_error <= true
+    assert any("not converged: the critical speeds" in w for w in fmap.warnings)
+    assert np.isfinite(conv.zone_edge_error) and conv.unchecked_edges == 0
+
+
+def _edge(system, lo, hi, f_hz, tol_rpm=0.01):
+    """A zone edge of ``system`` in [lo, hi] (rpm) by bisection of the growth rate of its
+    eigenvalues within 3 Hz of ``f_hz`` (dense solves)."""
+
+    def unstable(x):
+        lam = scipy.linalg.eigvals(system.state_matrix(rad_s_from_rpm(x)), check_finite=False)
+        sel = (lam.imag > 1.0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= 3.0)
+        return bool(np.any(lam.real[sel] > 1e-6))
+
+    u_lo = unstable(lo)
+    assert unstable(hi) != u_lo, (lo, hi)
+    while hi - lo > tol_rpm:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if unstable(mid) == u_lo else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def test_the_default_map_is_converged_and_says_so(default_map, default_model, tmp_path):
+    """With the guides' static correction (the default) N = 8, S = 3 is converged: its
+    critical speeds and the edges of its first zone agree within 0.01 % with a richer
+    corrected basis (N = 12, S = 4), its critical speeds within 0.1 % with the plain plate
+    modes of N = 20, S = 3 (which converge slowly, from above), its own estimate says so
+    and it does not warn."""
     import dataclasses
 
     from disk_flutter_ros.solver.critical import critical_speeds
     from disk_flutter_ros.solver.flutter_map import FlutterMap
 
     conv = default_map.convergence
-    assert conv is not None
-    rich = assemble(dataclasses.replace(default_model, discretisation=Discretisation(16, 7, 18)))
-    ref = np.array([c.rpm for c in critical_speeds(rich, rad_s_from_rpm(3100.0))])
+    assert conv is not None and conv.unchecked_edges == 0
+    assert conv.critical_speed_error <= 1e-3 and conv.zone_edge_error <= 1e-3
+    assert not any("not converged" in w for w in default_map.warnings)
     got = np.array([c.rpm for c in default_map.critical_speeds])
-    true = float(np.max(np.abs(got - ref[: got.size]) / ref[: got.size]))
-    assert true > 1e-3
-    assert true / 3 <= conv.critical_speed_error <= true
-    assert any("not converged: the critical speeds" in w for w in default_map.warnings)
-    assert np.isfinite(conv.zone_edge_error) and conv.unchecked_edges == 0
+    first = default_map.zones[0]
+    for disc, crit_tol, edge_tol in (
+        (Discretisation(12, 4, 18), 1e-4, 1e-4),
+        (Discretisation(20, 3, 18, guide_static_correction=False), 1e-3, 1e-3),
+    ):
+        rich = assemble(dataclasses.replace(default_model, discretisation=disc))
+        ref = np.array([c.rpm for c in critical_speeds(rich, rad_s_from_rpm(3100.0))])
+        assert ref.size == got.size
+        np.testing.assert_allclose(got, ref, rtol=crit_tol, err_msg=str(disc))
+        if disc.guide_static_correction:
+            for edge, f in (
+                (first.start_rpm, first.start_frequency_hz),
+                (first.end_rpm, first.end_frequency_hz),
+            ):
+                width = 0.004 * edge
+                ref_edge = _edge(rich, edge - width, edge + width, f)
+                assert abs(ref_edge - edge) <= edge_tol * edge, (disc, edge, ref_edge)
     path = tmp_path / "map.json"
     default_map.save(path)
     assert FlutterMap.load(path).convergence == conv
