@@ -21,7 +21,7 @@ rich matrix is ever formed); the guides act through the extended shape functions
 
 from __future__ import annotations
 
-import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +34,7 @@ from .basis import (
     LegendreRadialBasis,
     PlateBasis,
     RadialModes,
+    RadialQuadrature,
     angular_factor,
     build_basis,
     radial_quadrature,
@@ -108,45 +109,95 @@ def bases(model: DiskModel) -> tuple[PlateBasis, StaticBasis]:
     """
     d = model.discretisation
     own = build_basis(model)
-    g = model.geometry
+    g, mat = model.geometry, model.material
     size = max(RICH_RADIAL_SIZE, d.radial_basis_size)
-    radial = LegendreRadialBasis(g.inner_radius_m, g.outer_radius_m, size)
-    q = radial_quadrature(g.inner_radius_m, g.outer_radius_m)
-    P, P1, P2 = (radial.values(q.r, k) for k in (0, 1, 2))
-    D, rho_h, nu = model.flexural_rigidity, model.mass_per_area, model.material.poisson_ratio
+    space = _legendre_space(
+        g.inner_radius_m,
+        g.outer_radius_m,
+        model.flexural_rigidity,
+        model.mass_per_area,
+        mat.poisson_ratio,
+        size,
+        max(d.nodal_diameters, STATIC_CORRECTION_DIAMETERS),
+    )
+    D, rho_h = model.flexural_rigidity, model.mass_per_area
     modes, bending = [], []
-    B0, B1, B2 = _bending_parts(P, P1, P2, q.r, q.w, nu)
-    M1 = rho_h * (P * q.w[:, None]).T @ P
-    M1 = 0.5 * (M1 + M1.T)
-    L1 = np.linalg.cholesky(M1)
-    for n in range(max(d.nodal_diameters, STATIC_CORRECTION_DIAMETERS) + 1):
+    for n in range(len(space.omega2)):
+        if n > d.nodal_diameters:  # nothing kept: the Ritz modes of the whole space
+            modes.append(RadialModes(n=n, omega2=space.omega2[n], coefficients=space.vectors[n]))
+            bending.append(np.diag(space.omega2[n]))
+            continue
         cn = angular_factor(n)
-        K = D * cn * (B0 + n * n * B1 + n**4 * B2)
-        M = cn * M1
-        L = np.sqrt(cn) * L1  # M = L L^T; x = L^T u has |x| = |u|_M
-        if n <= d.nodal_diameters:
-            R = np.zeros((size, d.nodal_circles + 1))
-            R[: d.radial_basis_size] = own.modes[n].coefficients
-            R_omega2 = own.modes[n].omega2
-        else:
-            R, R_omega2 = np.zeros((size, 0)), np.zeros(0)
-        # Complement: orthonormal in x, back to coefficients.
-        X = L.T @ R
-        Qx, _ = np.linalg.qr(X, mode="complete")
+        K = D * cn * (space.B0 + n * n * space.B1 + n**4 * space.B2)
+        L = np.sqrt(cn) * space.L1  # M = L L^T; x = L^T u has |x| = |u|_M
+        R = np.zeros((size, d.nodal_circles + 1))
+        R[: d.radial_basis_size] = own.modes[n].coefficients
+        # The complement of the model's modes: orthonormal in x, back to coefficients.
+        Qx, _ = np.linalg.qr(L.T @ R, mode="complete")
         Z = scipy.linalg.solve_triangular(L.T, Qx[:, R.shape[1] :], lower=False)
         KZ = Z.T @ K @ Z
         w2, Y = np.linalg.eigh(0.5 * (KZ + KZ.T))
-        T = Z @ Y
         lambda2 = np.sqrt(np.abs(w2) * rho_h / D) * g.outer_radius_m**2
         w2 = np.where(lambda2 < RIGID_LAMBDA2, 0.0, w2)  # round-off of a rigid motion
-        H = np.hstack([R, T])
-        modes.append(RadialModes(n=n, omega2=np.concatenate([R_omega2, w2]), coefficients=H))
+        H = np.hstack([R, Z @ Y])
+        omega2 = np.concatenate([own.modes[n].omega2, w2])
+        modes.append(RadialModes(n=n, omega2=omega2, coefficients=H))
         KH = H.T @ K @ H
         bending.append(0.5 * (KH + KH.T))
     rich = PlateBasis(
-        model=model, radial=radial, quadrature=q, modes=tuple(modes), tabulated=(P, P1, P2)
+        model=model,
+        radial=space.radial,
+        quadrature=space.quadrature,
+        modes=tuple(modes),
+        tabulated=space.tabulated,
     )
     return own, StaticBasis(rich, tuple(bending), d.nodal_diameters, d.nodal_circles)
+
+
+@dataclass(frozen=True)
+class _LegendreSpace:
+    """What the rich space of one plate needs whatever is kept: the Legendre polynomials,
+    their quadrature, the bending form's parts, the mass matrix' Cholesky factor (per unit
+    c_n) and, for every n, the Ritz modes of the whole space (mass-normalised)."""
+
+    radial: LegendreRadialBasis
+    quadrature: RadialQuadrature
+    tabulated: tuple[FloatArray, FloatArray, FloatArray]
+    B0: FloatArray
+    B1: FloatArray
+    B2: FloatArray
+    L1: FloatArray
+    omega2: tuple[FloatArray, ...]
+    vectors: tuple[FloatArray, ...]
+
+
+@functools.lru_cache(maxsize=8)
+def _legendre_space(
+    a: float, b: float, D: float, rho_h: float, nu: float, size: int, diameters: int
+) -> _LegendreSpace:
+    """The :class:`_LegendreSpace` of a plate (cached: a map assembles the model and its
+    richer convergence check, the simulator the model again, all on one plate)."""
+    radial = LegendreRadialBasis(a, b, size)
+    q = radial_quadrature(a, b)
+    P, P1, P2 = (radial.values(q.r, k) for k in (0, 1, 2))
+    B0, B1, B2 = _bending_parts(P, P1, P2, q.r, q.w, nu)
+    M1 = rho_h * (P * q.w[:, None]).T @ P
+    L1 = np.linalg.cholesky(0.5 * (M1 + M1.T))
+    n = np.arange(diameters + 1, dtype=float)
+    cn = np.where(n == 0, 2.0 * np.pi, np.pi)
+    K = D * (B0[None] + (n * n)[:, None, None] * B1[None] + (n**4)[:, None, None] * B2[None])
+    # Ritz modes of every n at once: x = L^T u, L^-1 K L^-T x = omega^2 x (c_n cancels).
+    Linv = scipy.linalg.solve_triangular(L1, np.eye(size), lower=True)
+    Kx = Linv[None] @ K @ Linv.T[None]
+    w2, X = np.linalg.eigh(0.5 * (Kx + np.swapaxes(Kx, 1, 2)))
+    U = (Linv.T[None] @ X) / np.sqrt(cn)[:, None, None]
+    lambda2 = np.sqrt(np.abs(w2) * rho_h / D) * b**2
+    w2 = np.where(lambda2 < RIGID_LAMBDA2, 0.0, w2)
+    for arr in (P, P1, P2, B0, B1, B2, L1, w2, U):
+        arr.setflags(write=False)
+    return _LegendreSpace(
+        radial, q, (P, P1, P2), B0, B1, B2, L1, tuple(w2), tuple(U)
+    )
 
 
 def _bending_parts(
@@ -179,17 +230,17 @@ def membrane_blocks(
     corr: StaticCorrection, sigma_r: FloatArray, sigma_t: FloatArray, h: float
 ) -> list[FloatArray]:
     """:func:`.basis.membrane_stiffness` of a stress field at the rich quadrature nodes, for
-    every n of the rich space at once."""
+    every n of the rich space at once (the two forms in the Legendre polynomials first)."""
     rich = corr.rich
     q = rich.quadrature
-    C = _stacked(rich)
-    R = np.matmul(rich.tabulated[0], C)  # [n, points, s]
-    R1 = np.matmul(rich.tabulated[1], C)
-    n = np.arange(C.shape[0])
+    P, P1 = rich.tabulated[0], rich.tabulated[1]
+    G_r = (P1 * (h * q.w * sigma_r)[:, None]).T @ P1
+    G_t = (P * (h * q.w * sigma_t / q.r**2)[:, None]).T @ P
+    C = _stacked(rich)  # [n, size, s]
+    n = np.arange(C.shape[0], dtype=float)
     cn = np.where(n == 0, 2.0 * np.pi, np.pi)[:, None, None]
-    wr = (h * q.w * sigma_r)[None, :, None] * cn
-    wt = (h * q.w * sigma_t / q.r**2)[None, :, None] * cn * (n * n)[:, None, None]
-    K = np.matmul(np.swapaxes(R1 * wr, 1, 2), R1) + np.matmul(np.swapaxes(R * wt, 1, 2), R)
+    Ct = np.swapaxes(C, 1, 2)
+    K = cn * (Ct @ G_r[None] @ C + (n * n)[:, None, None] * (Ct @ G_t[None] @ C))
     return list(0.5 * (K + np.swapaxes(K, 1, 2)))
 
 

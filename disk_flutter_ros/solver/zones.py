@@ -74,8 +74,12 @@ NEAR_COLLISION_FRACTION = 0.02
 #: opposite-sign branches, and the bracket width (rpm) at which it stops.
 CHASE_STEPS = 5
 CHASE_WIDTH_RPM = 2.0
-#: Predicted meetings closer than this (rpm) are followed once.
+#: Predicted meetings closer than this (rpm) are followed once; so are meetings of about
+#: the same frequency (within LINK_HZ + SAME_MEETING_HZ) closer than SAME_MEETING_RPM (one
+#: meeting seen from the two grid intervals either side of a grid speed).
 SEED_MERGE_RPM = 1.0
+SAME_MEETING_RPM = 5.0
+SAME_MEETING_HZ = 0.5
 #: Half-width (rpm) of the extra samples around a near-collision (ZoneOptions.subgrid).
 SEED_OFFSET_RPM = 1.0
 #: Extra eigenvalue solves the refinement may always spend (see ZoneOptions).
@@ -605,6 +609,21 @@ def _energy_signs(system: DiskSystem, omega: float, lam: ComplexArray) -> npt.ND
     return out
 
 
+def _merged_at_an_end(probe: _Probe, meet: _Meeting) -> bool:
+    """Whether the pair has already merged into an unstable eigenvalue at one of the two
+    samples around its predicted meeting (at the mean of the pair's frequencies there): its
+    zone reaches that sample, and the search brackets it from the disagreement between the
+    two samples; following the meeting would only find that zone again."""
+    for x, fp, fn in ((meet.x0, meet.pos[0], meet.neg[0]), (meet.x1, meet.pos[1], meet.neg[1])):
+        lam = probe.flutter(x)
+        if not (math.isfinite(fp) and math.isfinite(fn)) or lam.size == 0:
+            continue
+        f = lam.imag / (2 * np.pi)
+        if np.any(np.abs(f - 0.5 * (fp + fn)) <= LINK_HZ + 0.5 * abs(fp - fn)):
+            return True
+    return False
+
+
 def _chase(probe: _Probe, meet: _Meeting, steps: int = CHASE_STEPS) -> None:
     """Follow a predicted meeting of opposite-sign branches by regula falsi on their
     frequency difference, telling the two apart by their Krein sign at each sample, until
@@ -651,6 +670,31 @@ def _chase(probe: _Probe, meet: _Meeting, steps: int = CHASE_STEPS) -> None:
         da, db = fa[0] - fa[1], fb[0] - fb[1]
         x = a + (b - a) * da / (da - db) if da != db else 0.5 * (a + b)
         x = float(np.clip(x, a + 0.1 * (b - a), b - 0.1 * (b - a)))
+
+
+def _pair_track(
+    probe: _Probe, x_u: float, f_hz: float, x_s: float, win: float
+) -> Callable[[float], tuple[float, float]]:
+    """The frequency window (centre, half-width in Hz) followed while an unstable
+    eigenvalue at ``x_u`` (``f_hz``) is bracketed towards the stable sample ``x_s``: from
+    it, straight to the middle of the two eigenvalues nearest it at ``x_s`` (the pair it
+    splits into), wide enough for both and a share of the fastest drift; never wider than
+    ``win``. A narrow window keeps the partial solves small; the bracket's ends are dense
+    samples, checked again by the search."""
+    lam = probe.all(x_s)
+    lam = lam[lam.imag > probe.tol0]
+    f = lam.imag / (2 * np.pi)
+    near = f[np.abs(f - f_hz) <= win]
+    near = near[np.argsort(np.abs(near - f_hz))[:2]]
+    f_s = float(np.mean(near)) if near.size else f_hz
+    gap = float(np.ptp(near)) if near.size == 2 else 0.0
+    slack = LINK_HZ + 0.25 * abs(f_s - f_hz) + LINK_CURVATURE * probe.n_max * abs(x_s - x_u) / 60.0
+
+    def window(x: float) -> tuple[float, float]:
+        t = min(max((x - x_u) / (x_s - x_u), 0.0), 1.0)
+        return f_hz + t * (f_s - f_hz), min(win, slack + 0.5 * gap * t)
+
+    return window
 
 
 class _Search:
@@ -718,9 +762,12 @@ class _Search:
                 lam = (p.flutter(x0) if side == 0 else p.flutter(x1))[i]
                 f_hz = lam.imag / (2 * np.pi)
                 win = p.window_hz(f_hz, x1 - x0)
+                x_u, x_s = (x0, x1) if side == 0 else (x1, x0)
+                track = _pair_track(p, x_u, f_hz, x_s, win)
 
-                def ff(x: float, f_hz: float = f_hz, win: float = win) -> float:
-                    g = p.flutter_growth_local(x, f_hz, win) - self.gtol
+                def ff(x: float, track: Callable[[float], tuple[float, float]] = track) -> float:
+                    centre, half = track(x)
+                    g = p.flutter_growth_local(x, centre, half) - self.gtol
                     return g if math.isfinite(g) else math.nan
 
                 return self._locate(ff, x0, x1, side == 0)
@@ -889,10 +936,18 @@ def find_zones(
                 probe.all(float(x))
     first = min(critical_rpm, default=lo)
     seen: list[float] = []
+    chased: list[tuple[float, float]] = []
     for meet in sorted(_near_collisions(sets, paths, first), key=lambda m: m.x):
         if any(abs(meet.x - x) < SEED_MERGE_RPM for x in seen):
             continue
         seen.append(meet.x)
+        f_meet = 0.25 * (meet.pos[0] + meet.pos[1] + meet.neg[0] + meet.neg[1])
+        if any(
+            abs(meet.x - x) < SAME_MEETING_RPM and abs(f_meet - f) < LINK_HZ + SAME_MEETING_HZ
+            for x, f in chased
+        ) or _merged_at_an_end(probe, meet):
+            continue
+        chased.append((meet.x, f_meet))
         _chase(probe, meet)
         offs: list[float] = []
         if opts.subgrid > 1:
