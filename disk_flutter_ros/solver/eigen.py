@@ -289,18 +289,39 @@ def classify(
     return n_lab.astype(np.int64), s_lab.astype(np.int64), tuple(waves), energy
 
 
+def _physical_right_eigenpairs(
+    A: FloatArray, m: int, tol: float, omega: float
+) -> tuple[ComplexArray, ComplexArray]:
+    """The physical eigenvalues of the real matrix A (see :func:`physical_eigenvalues`) and
+    the first ``m`` rows of their right eigenvectors. LAPACK's geev, as
+    scipy.linalg.eig calls it, but only the kept vectors are made complex (LAPACK packs a
+    conjugate pair's vector as real and imaginary parts in two columns)."""
+    geev, geev_lwork = scipy.linalg.get_lapack_funcs(("geev", "geev_lwork"), (A,))
+    work, info = geev_lwork(A.shape[0], compute_vl=0, compute_vr=1)
+    if info != 0:
+        raise SolverError(f"eigen solve failed at omega = {omega} rad/s (workspace query)")
+    wr, wi, _, vr, info = geev(
+        A, lwork=max(int(np.real(work)), 1), compute_vl=0, compute_vr=1, overwrite_a=1
+    )
+    if info != 0:
+        raise SolverError(f"eigen solve failed at omega = {omega} rad/s (geev info {info})")
+    lam = wr + 1j * wi
+    if not np.all(np.isfinite(lam)):
+        raise SolverError(f"non-finite eigenvalues at omega = {omega} rad/s")
+    keep = np.flatnonzero(physical_eigenvalues(lam, tol))
+    X = vr[:m, keep].astype(complex)
+    first = wi[keep] > 0  # first of a pair: (re, im) in columns j, j + 1
+    second = wi[keep] < 0  # second: the conjugate of columns j - 1, j
+    X[:, first] += 1j * vr[:m, keep[first] + 1]
+    X[:, second] = vr[:m, keep[second] - 1] - 1j * vr[:m, keep[second]]
+    return lam[keep], X
+
+
 def mode_set(system: DiskSystem, omega: float) -> ModeSet:
     """Eigenvalues, eigenvectors and labels at speed ``omega`` (rad/s)."""
     A = system.state_matrix(omega)
-    try:
-        lam, X = scipy.linalg.eig(A, overwrite_a=True, check_finite=False)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise SolverError(f"eigen solve failed at omega = {omega} rad/s: {exc}") from exc
-    if not np.all(np.isfinite(lam)):
-        raise SolverError(f"non-finite eigenvalues at omega = {omega} rad/s")
     tol = zero_mode_tolerance(system)
-    keep = physical_eigenvalues(lam, tol)
-    lam, X = lam[keep], X[: system.size, keep]
+    lam, X = _physical_right_eigenpairs(A, system.size, tol, omega)
     order = np.lexsort((lam.real, lam.imag))
     lam, X = lam[order], X[:, order]
     X = X / np.linalg.norm(X, axis=0, keepdims=True)
