@@ -1,9 +1,12 @@
 """Benchmark: the flutter map of the default disk vs a plain dense 1 rpm eigen sweep.
 
 Range: 0 to 1.2 x the default disk's highest zone edge or critical speed. The map uses
-N = 8, S = 3 and locates zone edges to 0.1 rpm; the dense sweep calls
+the default disk's discretisation (N = 8, S = 3 and the guide pads' static correction: 72
+coordinates) and locates zone edges to 0.1 rpm; the dense sweep calls
 scipy.linalg.eigvals on the same state matrix at every rpm. Both run here, one after the
-other, on one core (OPENBLAS_NUM_THREADS=1 is set by `make bench`).
+other, on one core (OPENBLAS_NUM_THREADS=1 is set by `make bench`). Goals (issue 14): the
+map < 1 s and >= 20 x the dense sweep. ``benchmarks/bench_map_compare.py`` times the map
+of this tree next to another tree's (before / after).
 """
 
 from __future__ import annotations
@@ -56,13 +59,28 @@ def main() -> None:
         )
     )
     gaps = [float(np.min(np.abs(edges_map - e))) for e in edges_dense]
-    print(f"flutter map benchmark: default disk, 0-{top_rpm:.0f} rpm, N=8, S=3")
+    d = model.discretisation
+    corr = "with" if d.guide_static_correction else "without"
     print(
-        f"  map:         {t_map:8.3f} s  (best of 3; {fmap.eigen_solves} eigen solves,"
-        f" {len(fmap.zones)} zones, edges to 0.1 rpm)"
+        f"flutter map benchmark: default disk, 0-{top_rpm:.0f} rpm, N={d.nodal_diameters}, "
+        f"S={d.nodal_circles} {corr} the guides' static correction"
+    )
+    print(
+        f"  map:         {t_map:8.3f} s  (best of 3; {fmap.eigen_solves} dense and "
+        f"{fmap.local_eigen_solves} partial eigen solves, {len(fmap.zones)} zones, edges to "
+        "0.1 rpm)"
     )
     print(f"  dense sweep: {t_dense:8.3f} s  ({int(top_rpm) + 1} scipy.linalg.eigvals at 1 rpm)")
-    print(f"  ratio:       {t_dense / t_map:8.1f} x faster  (goal >= 20 x, map < 1 s)")
+    ratio = t_dense / t_map
+    met = "met" if t_map < 1.0 and ratio >= 20.0 else "NOT met"
+    print(f"  ratio:       {ratio:8.1f} x faster  (goal >= 20 x and map < 1 s: {met})")
+    conv = fmap.convergence
+    if conv is not None:
+        print(
+            f"  convergence: critical speeds {100 * conv.critical_speed_error:.3f} %, zone edges "
+            f"{100 * conv.zone_edge_error:.3f} % on N = {conv.nodal_diameters}, "
+            f"S = {conv.nodal_circles} (warns above 0.1 %)"
+        )
     print(
         f"  dense edges: {len(edges_dense)}; map edges: {len(edges_map)}; "
         f"max |dense edge - nearest map edge| = {max(gaps, default=0.0):.2f} rpm "

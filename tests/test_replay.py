@@ -320,7 +320,10 @@ def test_report_summary_first_advice_on_change_and_words_not_codes(bag_map, tmp_
     cells = re.findall(r"<td>([^<]*)</td>", part)
     assert cells and "False" not in cells and "True" not in cells
     assert not any(c in ("-1", "0", "1", "2", "3") for c in cells)
-    assert "lower to 2339 rpm" in page
+    # The advice in words, at the speed the recommendation gave, below the zone entered.
+    first_zone = min(bag_map.flutter_zones, key=lambda z: z.start_rpm)
+    lower = [r for r in recs if r["recommended_rpm"] < first_zone.start_rpm]
+    assert lower and any(f"lower to {r['recommended_rpm']:.0f} rpm" in page for r in lower)
     locked = replay([BAGS / "lock-in.mcap"], bag_map)
     assert locked.lockins
     zone = locked.lockins[0]["zone"]

@@ -52,10 +52,18 @@ def _peaks_hz(y: np.ndarray, count: int) -> tuple[np.ndarray, float]:
     return f[top], float(f[1])
 
 
-def _assert_peaks_predicted(peaks: np.ndarray, predicted: np.ndarray, df: float) -> None:
+def _assert_peaks_predicted(
+    peaks: np.ndarray, predicted: np.ndarray, df: float, half_width: np.ndarray | None = None
+) -> None:
+    """Every peak within 1.5 bins of a predicted line, or within that line's half-power
+    half-width |sigma| / (2 pi) (Hz) when given: a strongly damped line's peak is pulled
+    within its bandwidth by the tails of its neighbours."""
     for f in peaks:
-        miss = np.min(np.abs(predicted - f))
-        assert miss <= 1.5 * df, f"peak at {f:.2f} Hz is {miss:.2f} Hz from every predicted line"
+        allowed = 1.5 * df + (0.0 if half_width is None else half_width)
+        assert np.any(np.abs(predicted - f) <= allowed), (
+            f"peak at {f:.2f} Hz is {np.min(np.abs(predicted - f)):.2f} Hz from every "
+            "predicted line"
+        )
 
 
 def test_spectrum_peaks_at_predicted_frequencies(default_model, system, stable_rpm):
@@ -66,8 +74,9 @@ def test_spectrum_peaks_at_predicted_frequencies(default_model, system, stable_r
     peaks, df = _peaks_hz(rec.samples_m[:, int(2 * FS) :], 12)
     ms = mode_set(system, rad_s_from_rpm(stable_rpm))
     predicted = ms.freq_hz[ms.freq_hz > 0]
+    half_width = np.abs(ms.growth_rate_1_s[ms.freq_hz > 0]) / (2 * np.pi)
     assert len(peaks) == 12
-    _assert_peaks_predicted(peaks, predicted, df)
+    _assert_peaks_predicted(peaks, predicted, df, half_width)
     # and a wrong speed's lines do not explain them (the test can fail)
     other = mode_set(system, rad_s_from_rpm(stable_rpm + 200.0)).freq_hz
     misses = [np.min(np.abs(other - f)) > 1.5 * df for f in peaks]
@@ -108,19 +117,24 @@ def test_flutter_grows_at_predicted_rate_then_saturates(default_model, system, f
     sigma, f0 = float(lam[j].real), abs(float(lam[j].imag)) / (2 * np.pi)
     assert sigma > 0.2
     cfg = SimConfig(**QUIET, excitation_force_rms_n=0.02)
-    rec = collect(
-        Simulator(default_model, config=cfg, seed=4, system=system).run(f"hold {rpm!r} 14s")
-    )
-    env = _envelope(rec.samples_m, f0)
-    mean_env = env.max(axis=0)[:140_000].reshape(140, 1000).mean(axis=1)  # 0.1 s means
-    t = (np.arange(mean_env.size) + 0.5) * 0.1
-    final = float(np.median(mean_env[-30:-5]))
-    floor = float(mean_env[5:20].min())
-    fit = (t > 0.5) & (mean_env > 5 * floor) & (mean_env < 0.1 * final)
-    fit &= np.cumsum(mean_env >= 0.1 * final) == 0  # only the growth before saturation
-    assert fit.sum() >= 8, "no clean exponential stretch"
-    slope = np.polyfit(t[fit], np.log(mean_env[fit]), 1)[0]
-    assert slope == pytest.approx(sigma, rel=0.15)
+    # The growth out of random excitation, fitted on one run, scatters by about 20 % from
+    # seed to seed (the stable partner of the merging pair is 0.1 Hz away and the noise
+    # keeps exciting it): the mean of two runs is compared.
+    slopes = []
+    for seed in (4, 5):
+        rec = collect(
+            Simulator(default_model, config=cfg, seed=seed, system=system).run(f"hold {rpm!r} 14s")
+        )
+        env = _envelope(rec.samples_m, f0)
+        mean_env = env.max(axis=0)[:140_000].reshape(140, 1000).mean(axis=1)  # 0.1 s means
+        t = (np.arange(mean_env.size) + 0.5) * 0.1
+        final = float(np.median(mean_env[-30:-5]))
+        floor = float(mean_env[5:20].min())
+        fit = (t > 0.5) & (mean_env > 5 * floor) & (mean_env < 0.1 * final)
+        fit &= np.cumsum(mean_env >= 0.1 * final) == 0  # only the growth before saturation
+        assert fit.sum() >= 8, "no clean exponential stretch"
+        slopes.append(np.polyfit(t[fit], np.log(mean_env[fit]), 1)[0])
+    assert float(np.mean(slopes)) == pytest.approx(sigma, rel=0.15)
     # saturated: steady, and at the Landau level a* = saturation_amplitude * sqrt(sigma)
     late = mean_env[-40:-5]
     assert late.std() / late.mean() < 0.05

@@ -27,7 +27,7 @@ from .critical import CriticalSpeed, critical_speeds
 from .eigen import eigenvalues, nearby_eigenvalues, rad_s_from_rpm, zero_mode_tolerance
 from .model import Discretisation, DiskModel
 from .system import DiskSystem, assemble
-from .zones import DIVERGENCE, Zone
+from .zones import DIVERGENCE, PARTIAL_MIN_SIZE, Zone
 
 #: Extra nodal diameters / circles of the richer basis.
 CONVERGENCE_EXTRA_DIAMETERS = 2
@@ -128,14 +128,18 @@ def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> tuple[fl
     else:
         target, win_hz = 2j * np.pi * f_hz, max(WINDOW_HZ, WINDOW_FRACTION * abs(f_hz))
     margin = max(RE_MARGIN_1_S, 2.0 * abs(zone.max_growth_rate_1_s))
-    near = nearby_eigenvalues(system, omega, target, float(np.hypot(2 * np.pi * win_hz, margin)))
-    lam = near.eigenvalues if near.complete else eigenvalues(system, omega)
+    if system.size < PARTIAL_MIN_SIZE:
+        near = None
+    else:
+        near = nearby_eigenvalues(system, omega, target, float(np.hypot(2 * np.pi * win_hz, margin)))
+    partial = near is not None and near.complete
+    lam = near.eigenvalues if near is not None and near.complete else eigenvalues(system, omega)
     lam = lam[(lam.imag >= -tol0) & (np.abs(lam) > tol0)]
     if zone.kind == DIVERGENCE:
         sel = np.abs(lam.imag) <= tol0
     else:
         sel = (lam.imag > tol0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= win_hz)
-    return float(np.max(lam.real[sel], initial=-np.inf)), near.complete
+    return float(np.max(lam.real[sel], initial=-np.inf)), partial
 
 
 def estimate(

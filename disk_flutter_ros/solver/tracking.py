@@ -98,12 +98,10 @@ def track_paths(sets: Sequence[ModeSet]) -> list[list[int]]:
         lam_prev = prev.eigenvalues[idx_prev]
         pred = lam_prev.copy()
         if k >= 2:
-            for i, b in enumerate(alive):
-                j2 = paths[b][k - 2]
-                if j2 >= 0:
-                    pred[i] = lam_prev[i] + (
-                        lam_prev[i] - _fold(sets[k - 2].eigenvalues[j2 : j2 + 1])[0]
-                    )
+            j2 = np.array([paths[b][k - 2] for b in alive], dtype=int)
+            has = j2 >= 0
+            earlier = _fold(sets[k - 2].eigenvalues[j2[has]])
+            pred[has] = lam_prev[has] + (lam_prev[has] - earlier)
         sub_prev = ModeSet(
             speed_rad_s=prev.speed_rad_s,
             eigenvalues=lam_prev,

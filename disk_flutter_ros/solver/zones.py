@@ -91,6 +91,9 @@ DIP_WIDTH_RPM = 2.0
 #: |growth rate| seen in that window at the nearest samples, plus RE_MARGIN_1_S.
 RE_MARGIN_FACTOR = 1.5
 RE_MARGIN_1_S = 2.0
+#: Below this many coordinates a dense solve is cheaper than a partial one (about 1 ms of
+#: LAPACK against a few tens of Krylov steps in Python): dense solves only.
+PARTIAL_MIN_SIZE = 48
 
 
 @dataclass(frozen=True)
@@ -227,13 +230,14 @@ class _Probe:
     def near(self, rpm: float, f_hz: float, half_hz: float) -> ComplexArray:
         """The oscillating eigenvalues (omega > 0) within ``half_hz`` of ``f_hz`` at ``rpm``:
         from the sample there if there is one, else from a partial solve around the window
-        (a dense solve, kept as a sample, if the partial one cannot vouch for the window).
+        (a dense solve, kept as a sample, if the partial one cannot vouch for the window, or
+        for a small system).
 
         Only the search's own steps between samples use this; the samples, on which the
         zones are built and checked, are always dense solves.
         """
-        if rpm in self._all:
-            lam = self._all[rpm]
+        if rpm in self._all or self.system.size < PARTIAL_MIN_SIZE:
+            lam = self.all(rpm)
         else:
             margin = RE_MARGIN_FACTOR * self._growth_scale(rpm, f_hz, half_hz) + RE_MARGIN_1_S
             radius = math.hypot(2 * np.pi * half_hz, margin)
@@ -609,21 +613,6 @@ def _energy_signs(system: DiskSystem, omega: float, lam: ComplexArray) -> npt.ND
     return out
 
 
-def _merged_at_an_end(probe: _Probe, meet: _Meeting) -> bool:
-    """Whether the pair has already merged into an unstable eigenvalue at one of the two
-    samples around its predicted meeting (at the mean of the pair's frequencies there): its
-    zone reaches that sample, and the search brackets it from the disagreement between the
-    two samples; following the meeting would only find that zone again."""
-    for x, fp, fn in ((meet.x0, meet.pos[0], meet.neg[0]), (meet.x1, meet.pos[1], meet.neg[1])):
-        lam = probe.flutter(x)
-        if not (math.isfinite(fp) and math.isfinite(fn)) or lam.size == 0:
-            continue
-        f = lam.imag / (2 * np.pi)
-        if np.any(np.abs(f - 0.5 * (fp + fn)) <= LINK_HZ + 0.5 * abs(fp - fn)):
-            return True
-    return False
-
-
 def _chase(probe: _Probe, meet: _Meeting, steps: int = CHASE_STEPS) -> None:
     """Follow a predicted meeting of opposite-sign branches by regula falsi on their
     frequency difference, telling the two apart by their Krein sign at each sample, until
@@ -945,7 +934,7 @@ def find_zones(
         if any(
             abs(meet.x - x) < SAME_MEETING_RPM and abs(f_meet - f) < LINK_HZ + SAME_MEETING_HZ
             for x, f in chased
-        ) or _merged_at_an_end(probe, meet):
+        ):
             continue
         chased.append((meet.x, f_meet))
         _chase(probe, meet)
