@@ -78,9 +78,14 @@ def edge_difference(a: dict, b: dict) -> str:
     if len(za) != len(zb):
         return f"zone count differs ({len(za)} vs {len(zb)})"
     kinds = all(x[0] == y[0] for x, y in zip(za, zb, strict=True))
-    diff = max((max(abs(x[1] - y[1]), abs(x[2] - y[2])) for x, y in zip(za, zb, strict=True)), default=0.0)
+    diff = max(
+        (max(abs(x[1] - y[1]), abs(x[2] - y[2])) for x, y in zip(za, zb, strict=True)), default=0.0
+    )
     modes = all(sorted(x[3]) == sorted(y[3]) for x, y in zip(za, zb, strict=True))
-    return f"same count, kinds {'same' if kinds else 'DIFFER'}, modes {'same' if modes else 'differ'}, max edge diff {diff:.3f} rpm"
+    return (
+        f"same count, kinds {'same' if kinds else 'DIFFER'}, modes "
+        f"{'same' if modes else 'differ'}, max edge diff {diff:.3f} rpm"
+    )
 
 
 def main() -> None:
@@ -120,7 +125,10 @@ def main() -> None:
                 f"    {x[0]:10s} {x[1]:9.2f}-{x[2]:9.2f} {'+'.join(x[3]):22s} | "
                 f"{y[0]:10s} {y[1]:9.2f}-{y[2]:9.2f} {'+'.join(y[3])}"
             )
-        for extra, who in ((base["zones"][len(new["zones"]) :], "base"), (new["zones"][len(base["zones"]) :], "new")):
+        for extra, who in (
+            (base["zones"][len(new["zones"]) :], "base"),
+            (new["zones"][len(base["zones"]) :], "new"),
+        ):
             for z in extra:
                 print(f"    only {who}: {z}")
         cb, cn = base["critical_rpm"], new["critical_rpm"]

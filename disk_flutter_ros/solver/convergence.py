@@ -123,6 +123,7 @@ def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> tuple[fl
     and whether a partial solve (around the window) served instead of a dense one."""
     tol0 = zero_mode_tolerance(system)
     omega = rad_s_from_rpm(rpm)
+    target: complex
     if zone.kind == DIVERGENCE:
         target, win_hz = 0.0, 0.0
     else:
@@ -131,7 +132,9 @@ def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> tuple[fl
     if system.size < PARTIAL_MIN_SIZE:
         near = None
     else:
-        near = nearby_eigenvalues(system, omega, target, float(np.hypot(2 * np.pi * win_hz, margin)))
+        near = nearby_eigenvalues(
+            system, omega, target, float(np.hypot(2 * np.pi * win_hz, margin))
+        )
     partial = near is not None and near.complete
     lam = near.eigenvalues if near is not None and near.complete else eigenvalues(system, omega)
     lam = lam[(lam.imag >= -tol0) & (np.abs(lam) > tol0)]

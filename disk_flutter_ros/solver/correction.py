@@ -26,7 +26,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-
 import scipy.linalg
 
 from .basis import (
@@ -182,7 +181,7 @@ def _legendre_space(
     P, P1, P2 = (radial.values(q.r, k) for k in (0, 1, 2))
     B0, B1, B2 = _bending_parts(P, P1, P2, q.r, q.w, nu)
     M1 = rho_h * (P * q.w[:, None]).T @ P
-    L1 = np.linalg.cholesky(0.5 * (M1 + M1.T))
+    L1 = np.asarray(np.linalg.cholesky(0.5 * (M1 + M1.T)), dtype=np.float64)
     n = np.arange(diameters + 1, dtype=float)
     cn = np.where(n == 0, 2.0 * np.pi, np.pi)
     K = D * (B0[None] + (n * n)[:, None, None] * B1[None] + (n**4)[:, None, None] * B2[None])
@@ -192,12 +191,10 @@ def _legendre_space(
     w2, X = np.linalg.eigh(0.5 * (Kx + np.swapaxes(Kx, 1, 2)))
     U = (Linv.T[None] @ X) / np.sqrt(cn)[:, None, None]
     lambda2 = np.sqrt(np.abs(w2) * rho_h / D) * b**2
-    w2 = np.where(lambda2 < RIGID_LAMBDA2, 0.0, w2)
+    w2 = np.asarray(np.where(lambda2 < RIGID_LAMBDA2, 0.0, w2), dtype=np.float64)
     for arr in (P, P1, P2, B0, B1, B2, L1, w2, U):
         arr.setflags(write=False)
-    return _LegendreSpace(
-        radial, q, (P, P1, P2), B0, B1, B2, L1, tuple(w2), tuple(U)
-    )
+    return _LegendreSpace(radial, q, (P, P1, P2), B0, B1, B2, L1, tuple(w2), tuple(U))
 
 
 def _bending_parts(

@@ -160,7 +160,8 @@ def nearby_eigenvalues(
         if complete or size == steps:
             sel = np.flatnonzero(converged & inside)
             order = np.argsort(lam[sel].imag)
-            return NearbyEigen(sigma, radius, lam[sel][order], complete)
+            found = np.asarray(lam[sel][order], dtype=np.complex128)
+            return NearbyEigen(sigma, radius, found, complete)
     return empty
 
 

@@ -252,7 +252,9 @@ class FlutterMap:
                     CriticalSpeed(
                         int(c["n"]),
                         int(c["s"]),
-                        float(c["speed_rad_s"]) if "speed_rad_s" in c else float(c["rpm"]) * math.pi / 30,
+                        float(c["speed_rad_s"])
+                        if "speed_rad_s" in c
+                        else float(c["rpm"]) * math.pi / 30,
                     )
                     for c in items
                 )

@@ -89,7 +89,9 @@ def edge_load_power(system: DiskSystem, eigenvalue: complex, q: ComplexArray) ->
         W, Wr = _fourier_coefficients(system, q, r_e)
         for n in range(W.shape[0]):
             for kind in (0,) if n == 0 else (0, 1):
-                integral = angular_factor(n) * np.real(Wr[n, kind] * np.conj(eigenvalue * W[n, kind]))
+                integral = angular_factor(n) * np.real(
+                    Wr[n, kind] * np.conj(eigenvalue * W[n, kind])
+                )
                 total += 0.5 * sign * p * h * r_e * integral
     return float(total)
 

@@ -21,6 +21,7 @@ becomes  q'' + (G(Omega) + C(Omega)) q' + K(Omega) q = 0  with (M = I):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -177,7 +178,7 @@ def plate_modes_only(system: DiskSystem) -> DiskSystem:
         return system
     idx = np.flatnonzero(system.dofs.plate)
     ix = np.ix_(idx, idx)
-    parts = {}
+    parts: dict[str, Any] = {}
     for name, value in system.__dict__.items():
         if isinstance(value, np.ndarray):
             parts[name] = value[ix] if value.ndim == 2 else value[idx]
@@ -315,7 +316,7 @@ def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
             T[is_, ic] = -n
     zeta = model.damping.modal_damping_ratio
     c_modal = np.diag(2.0 * zeta * np.sqrt(omega2))
-    parts = {
+    parts: dict[str, Any] = {
         "dofs": dofs,
         "plate_omega2": omega2,
         "k_plate": np.diag(omega2),
@@ -346,15 +347,15 @@ def assemble(model: DiskModel, basis: PlateBasis | None = None) -> DiskSystem:
 
 
 def _with_correction(
-    parts: dict,
+    parts: dict[str, Any],
     corr: StaticCorrection,
-    stresses: tuple,
+    stresses: tuple[tuple[FloatArray, FloatArray], ...],
     pre_quadrature: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None,
     zeta: float,
     h: float,
     N: int,
     S: int,
-) -> dict:
+) -> dict[str, Any]:
     """The plate-mode matrices extended by the correction vectors: each the projection of
     the rich space's matrix (block-diagonal per n there, so projected block by block)."""
     rich = corr.rich
@@ -400,9 +401,7 @@ def _with_correction(
     out["n_squared"] = extend(parts["n_squared"], None, project_diagonal(corr, n2))
     out["theta_derivative"] = extend(parts["theta_derivative"], None, project_rotation(corr, ones))
     out["c_modal"] = extend(parts["c_modal"], None, project_diagonal(corr, damping))
-    out["k_circulatory"] = extend(
-        parts["k_circulatory"], None, project_rotation(corr, damping)
-    )
+    out["k_circulatory"] = extend(parts["k_circulatory"], None, project_rotation(corr, damping))
     out["dofs"] = DofTable(
         np.concatenate([dofs.n, np.full(p, -1)]),
         np.concatenate([dofs.s, np.full(p, -1)]),
