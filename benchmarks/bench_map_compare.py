@@ -11,7 +11,8 @@ critical speeds of both side by side (largest edge difference), per disk:
 ``--base`` is a directory holding the other tree's ``disk_flutter_ros`` package (for
 example ``git archive <commit> disk_flutter_ros | tar -x -C DIR``). ``--disk default``
 (the default) is the embedded disk, with each tree's own default discretisation;
-``--same-basis`` gives the base tree this tree's discretisation (the algorithm alone).
+``--same-basis`` gives the base tree this tree's N, S; ``--plain`` runs this tree without
+the guide pads' static correction (then both sides solve the same model: the search alone).
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ from disk_flutter_ros.solver.model import Discretisation
 model = load_disk(spec["disk"])
 if spec.get("disc"):
     model = dataclasses.replace(model, discretisation=Discretisation(*spec["disc"]))
+if spec.get("plain") and hasattr(model.discretisation, "guide_static_correction"):
+    plain = dataclasses.replace(model.discretisation, guide_static_correction=False)
+    model = dataclasses.replace(model, discretisation=plain)
 compute_map(model)
 best_wall = best_cpu = float("inf")
 for _ in range(spec["repeat"]):
@@ -46,7 +50,8 @@ conv = fmap.convergence
 import disk_flutter_ros
 print(json.dumps({"package": disk_flutter_ros.__file__,
     "wall_s": best_wall, "cpu_s": best_cpu, "eigen_solves": fmap.eigen_solves,
-    "disc": [d.nodal_diameters, d.nodal_circles, d.radial_basis_size],
+    "disc": [d.nodal_diameters, d.nodal_circles, d.radial_basis_size,
+             getattr(d, "guide_static_correction", False)],
     "zones": [[z.kind, z.start_rpm, z.end_rpm, list(z.modes)] for z in fmap.zones],
     "critical_rpm": [c.rpm for c in fmap.critical_speeds],
     "convergence": None if conv is None else conv.to_dict(),
@@ -55,9 +60,11 @@ print(json.dumps({"package": disk_flutter_ros.__file__,
 """
 
 
-def run_side(tree: Path, disk: str | None, disc: list[int] | None, repeat: int) -> dict:
+def run_side(
+    tree: Path, disk: str | None, disc: list[int] | None, repeat: int, plain: bool = False
+) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    spec = json.dumps({"disk": disk, "disc": disc, "repeat": repeat})
+    spec = json.dumps({"disk": disk, "disc": disc, "repeat": repeat, "plain": plain})
     # cwd = the tree: "python -c" puts the working directory first on sys.path.
     proc = subprocess.run(
         [sys.executable, "-c", CHILD, spec],
@@ -95,14 +102,19 @@ def main() -> None:
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--rounds", type=int, default=2, help="interleaved rounds per side")
     p.add_argument("--same-basis", action="store_true", help="base uses this tree's N, S")
+    p.add_argument(
+        "--plain",
+        action="store_true",
+        help="this tree without the guides' static correction (the algorithm alone)",
+    )
     args = p.parse_args()
     for disk_arg in args.disk or ["default"]:
         disk = None if disk_arg == "default" else str(Path(disk_arg).resolve())
         new: dict | None = None
         base: dict | None = None
         for _ in range(args.rounds):
-            n = run_side(REPO, disk, None, args.repeat)
-            b = run_side(args.base, disk, n["disc"] if args.same_basis else None, args.repeat)
+            n = run_side(REPO, disk, None, args.repeat, plain=args.plain)
+            b = run_side(args.base, disk, n["disc"][:3] if args.same_basis else None, args.repeat)
             base = b if base is None or b["cpu_s"] < base["cpu_s"] else base
             new = n if new is None or n["cpu_s"] < new["cpu_s"] else new
         assert base is not None and new is not None
@@ -110,7 +122,8 @@ def main() -> None:
         for name, r in (("base", base), ("new", new)):
             conv = r["convergence"] or {}
             print(
-                f"  {name:4s}: N,S = {r['disc'][0]},{r['disc'][1]}  wall {r['wall_s']:6.3f} s  "
+                f"  {name:4s}: N,S = {r['disc'][0]},{r['disc'][1]}"
+                f"{' +corr' if r['disc'][3] else '      '}  wall {r['wall_s']:6.3f} s  "
                 f"cpu {r['cpu_s']:6.3f} s  {r['eigen_solves']:4d} eigen solves  "
                 f"{len(r['zones'])} zones  est. crit err {conv.get('critical_speed_rel_error')}  "
                 f"est. edge err {conv.get('zone_edge_rel_error')}"

@@ -1,17 +1,20 @@
 """How converged a map is: its critical speeds and zone edges checked on a richer basis.
 
 The richer discretisation has CONVERGENCE_EXTRA_DIAMETERS more nodal diameters (point
-guides converge with N: the default disk's guided critical speeds move 0.27 % from N = 8
-to N = 16) and, with edge loads or eigenstrain prestress, CONVERGENCE_EXTRA_CIRCLES more
+guides converge slowly with N: without the guide pads' static correction the default
+disk's guided critical speeds move 0.27 % from N = 8 to N = 16; with it, the default, they
+move 0.002 %) and, with edge loads or eigenstrain prestress, CONVERGENCE_EXTRA_CIRCLES more
 nodal circles (the free-plate basis converges slowest in S under in-plane edge stress; with
-rotation stress alone S = 3 -> 5 moves the default disk's critical speeds < 0.01 %).
+rotation stress alone S = 3 -> 5 moves the default disk's critical speeds < 0.01 %); it
+keeps the model's choice of static correction.
 Critical speeds of the richer model come from its own pencil (exact, cheap); each zone
 edge is moved by the change of the growth rate there, one eigenvalue solve of the richer
-model per edge: delta = -delta_sigma / slope, with the slope of the map's growth rate
-from the edge to the zone's peak (a secant: it over-estimates the shift where the growth
-rises like a square root, so the estimate errs on the safe side). One richer basis
-under-estimates the error against a converged one (default disk: 0.16 % estimated, 0.27 %
-against N = 16, S = 7): it says whether the map is converged, not by exactly how much.
+model per edge (a partial one, around the zone's frequency, when it can vouch for the
+window): delta = -delta_sigma / slope, with the slope of the map's growth rate from the
+edge to the zone's peak (a secant: it over-estimates the shift where the growth rises like
+a square root, so the estimate errs on the safe side). One richer basis under-estimates the
+error against a converged one (uncorrected default disk: 0.16 % estimated, 0.27 % against
+N = 16, S = 7): it says whether the map is converged, not by exactly how much.
 """
 
 from __future__ import annotations
