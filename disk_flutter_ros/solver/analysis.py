@@ -147,6 +147,6 @@ def compute_map(
         interlacing=interlacing_check(system, max_rad_s),
         warnings=tuple(warnings),
         eigen_solves=len(sets) + extra,
-        local_eigen_solves=search.local_evaluations + convergence.local_solves,
+        local_eigen_solves=search.local_evaluations,
         convergence=convergence,
     )

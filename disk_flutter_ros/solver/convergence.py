@@ -9,8 +9,7 @@ rotation stress alone S = 3 -> 5 moves the default disk's critical speeds < 0.01
 keeps the model's choice of static correction.
 Critical speeds of the richer model come from its own pencil (exact, cheap); each zone
 edge is moved by the change of the growth rate there, one eigenvalue solve of the richer
-model per edge (a partial one, around the zone's frequency, when it can vouch for the
-window): delta = -delta_sigma / slope, with the slope of the map's growth rate from the
+model per edge: delta = -delta_sigma / slope, with the slope of the map's growth rate from the
 edge to the zone's peak (a secant: it over-estimates the shift where the growth rises like
 a square root, so the estimate errs on the safe side). One richer basis under-estimates the
 error against a converged one (uncorrected default disk: 0.16 % estimated, 0.27 % against
@@ -21,16 +20,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .critical import CriticalSpeed, critical_speeds
-from .eigen import eigenvalues, nearby_eigenvalues, rad_s_from_rpm, zero_mode_tolerance
+from .eigen import eigenvalues, rad_s_from_rpm, zero_mode_tolerance
 from .model import Discretisation, DiskModel
 from .system import DiskSystem, assemble
-from .zones import DIVERGENCE, PARTIAL_MIN_SIZE, Zone
+from .zones import DIVERGENCE, Zone
 
 #: Extra nodal diameters / circles of the richer basis.
 CONVERGENCE_EXTRA_DIAMETERS = 2
@@ -40,8 +39,6 @@ CONVERGENCE_WARN = 1e-3
 #: Frequency window (Hz, and fraction) in which a zone's eigenvalue is sought.
 WINDOW_HZ = 3.0
 WINDOW_FRACTION = 0.25
-#: The partial solve's disc reaches this far off the imaginary axis at least (1/s).
-RE_MARGIN_1_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -59,8 +56,6 @@ class Convergence:
     zone_edge_error: float
     unchecked_edges: int = 0
     details: tuple[dict[str, Any], ...] = ()
-    #: Partial eigen-solves the estimate made (not part of the map file).
-    local_solves: int = field(default=0, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         def num(x: float) -> float | None:
@@ -121,31 +116,18 @@ def richer_model(model: DiskModel) -> DiskModel:
     return dataclasses.replace(model, discretisation=rich)
 
 
-def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> tuple[float, bool]:
-    """Largest growth rate (1/s) of the richer model near the zone's eigenvalue at ``rpm``,
-    and whether a partial solve (around the window) served instead of a dense one."""
+def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> float:
+    """Largest growth rate (1/s) of the richer model near the zone's eigenvalue at ``rpm``
+    (a dense solve: every eigenvalue in the window counts, however damped or unstable)."""
+    lam = eigenvalues(system, rad_s_from_rpm(rpm))
     tol0 = zero_mode_tolerance(system)
-    omega = rad_s_from_rpm(rpm)
-    target: complex
-    if zone.kind == DIVERGENCE:
-        target, win_hz = 0.0, 0.0
-    else:
-        target, win_hz = 2j * np.pi * f_hz, max(WINDOW_HZ, WINDOW_FRACTION * abs(f_hz))
-    margin = max(RE_MARGIN_1_S, 2.0 * abs(zone.max_growth_rate_1_s))
-    if system.size < PARTIAL_MIN_SIZE:
-        near = None
-    else:
-        near = nearby_eigenvalues(
-            system, omega, target, float(np.hypot(2 * np.pi * win_hz, margin))
-        )
-    partial = near is not None and near.complete
-    lam = near.eigenvalues if near is not None and near.complete else eigenvalues(system, omega)
     lam = lam[(lam.imag >= -tol0) & (np.abs(lam) > tol0)]
     if zone.kind == DIVERGENCE:
         sel = np.abs(lam.imag) <= tol0
     else:
-        sel = (lam.imag > tol0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= win_hz)
-    return float(np.max(lam.real[sel], initial=-np.inf)), partial
+        win = max(WINDOW_HZ, WINDOW_FRACTION * abs(f_hz))
+        sel = (lam.imag > tol0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= win)
+    return float(np.max(lam.real[sel], initial=-np.inf))
 
 
 def estimate(
@@ -174,7 +156,6 @@ def estimate(
         crit_err = max(errs, default=float("nan"))
     edge_errs = []
     unchecked = 0
-    local = 0
     gtol = 1e-6
     for z in zones:
         for edge, inside_rpm, f_hz, closed in (
@@ -183,8 +164,7 @@ def estimate(
         ):
             if not closed or edge <= 0:
                 continue
-            g_rich, partial = _growth(rich, edge, z, f_hz)
-            local += int(partial)
+            g_rich = _growth(rich, edge, z, f_hz)
             if not math.isfinite(g_rich):
                 unchecked += 1
                 continue
@@ -206,5 +186,4 @@ def estimate(
         zone_edge_error=max(edge_errs, default=float("nan")),
         unchecked_edges=unchecked,
         details=tuple(details),
-        local_solves=local,
     )
