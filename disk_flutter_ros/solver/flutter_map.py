@@ -101,6 +101,8 @@ class FlutterMap:
     interlacing: InterlacingCheck
     warnings: tuple[str, ...] = ()
     eigen_solves: int = 0
+    #: Partial eigen-solves (a frequency window, between the dense ``eigen_solves``).
+    local_eigen_solves: int = 0
     #: Error estimate of the discretisation (a richer basis at the critical speeds and
     #: zone edges); None for maps written before it existed.
     convergence: Convergence | None = None
@@ -230,6 +232,7 @@ class FlutterMap:
             "interlacing": self.interlacing.to_dict(),
             "warnings": list(self.warnings),
             "eigen_solves": self.eigen_solves,
+            "local_eigen_solves": self.local_eigen_solves,
             "convergence": None if self.convergence is None else self.convergence.to_dict(),
             "branches": [b.to_dict() for b in self.branches],
         }
@@ -252,7 +255,13 @@ class FlutterMap:
 
             def crit(items: list[dict[str, Any]]) -> tuple[CriticalSpeed, ...]:
                 return tuple(
-                    CriticalSpeed(int(c["n"]), int(c["s"]), float(c["rpm"]) * math.pi / 30)
+                    CriticalSpeed(
+                        int(c["n"]),
+                        int(c["s"]),
+                        float(c["speed_rad_s"])
+                        if "speed_rad_s" in c
+                        else float(c["rpm"]) * math.pi / 30,
+                    )
                     for c in items
                 )
 
@@ -290,6 +299,7 @@ class FlutterMap:
                 ),
                 warnings=tuple(str(w) for w in d["warnings"]),
                 eigen_solves=int(d.get("eigen_solves", 0)),
+                local_eigen_solves=int(d.get("local_eigen_solves", 0)),
                 convergence=(
                     Convergence.from_dict(d["convergence"])
                     if d.get("convergence") is not None
