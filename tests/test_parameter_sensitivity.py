@@ -48,8 +48,11 @@ STEP = {
     "tensioning_eigenstrain": 2e-6,
     "youngs_modulus_pa": 2e8,
     "thickness_m": 2e-7,
-    "inner_traction_pa": 2e3,
-    "outer_traction_pa": 2e3,
+    # 2e2 Pa, not 2e3: with the guide pads' correction the small saw's two (2,0) guided
+    # critical speeds are 22 rpm apart and move 0.0085-0.013 rpm/Pa, so a 2e3 Pa step moves
+    # one by most of the gap and the nearest root of the stepped model is the other one
+    "inner_traction_pa": 2e2,
+    "outer_traction_pa": 2e2,
 }
 
 

@@ -135,6 +135,10 @@ def test_flutter_map_refuses_bad_files(default_map, tmp_path):
     d["schema_version"] = 99
     with pytest.raises(MapError, match="schema_version"):
         FlutterMap.from_dict(d)
+    # a map of the same keys from before the guide pads' static correction: recompute it
+    d["schema_version"] = 1
+    with pytest.raises(MapError, match=r"schema_version = 1, .*recompute the map"):
+        FlutterMap.from_dict(d)
     d = default_map.to_dict()
     d["disk"]["geometry"]["thickness_m"] = 0.0018  # another disk than the map was made for
     with pytest.raises(MapError, match="model_sha256"):

@@ -24,6 +24,7 @@ from typing import Any
 
 from ..bag import PROJECT_METADATA, BagError, read_metadata
 from ..errors import ConfigError, MissingDependencyError
+from ..solver.flutter_map import SCHEMA_VERSION
 from .discover import SHIFT_HOURS, bag_info, find_bags
 from .task import analyse_bag, done_result, file_sha256
 
@@ -231,7 +232,11 @@ def run_fleet(
             if map_file:
                 map_of[key] = str(Path(map_file).resolve())
                 continue
-            ident = hashlib.sha256(f"{key}|{disk_file or ''}".encode()).hexdigest()[:16]
+            # The map format's version is in the key: a resumed run never reuses a map that an
+            # older solver computed for the same disk.
+            ident = hashlib.sha256(
+                f"{SCHEMA_VERSION}|{key}|{disk_file or ''}".encode()
+            ).hexdigest()[:16]
             path = str((out / "maps" / f"map-{ident}.json").resolve())
             map_of[key] = path
             if not Path(path).is_file():

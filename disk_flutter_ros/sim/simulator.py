@@ -38,7 +38,6 @@ children (the forces; the probe noise), so a seed gives the same bytes every run
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 import os
@@ -54,7 +53,7 @@ import numpy.typing as npt
 from ..solver.eigen import rad_s_from_rpm
 from ..solver.model import DiskModel
 from ..solver.prestress import hot_rim
-from ..solver.system import DiskSystem, assemble
+from ..solver.system import DiskSystem, assemble, prestress_stiffness
 from ..threads import blas_limited
 from ..vocabulary import State
 from .config import SimConfig
@@ -235,9 +234,7 @@ def heating_stiffness(system: DiskSystem) -> FloatArray:
     ``system``'s basis: eigenstrain stresses are linear in the temperature, so a rim heated
     by T adds T times this to the stiffness, on top of the model's own stresses."""
     g = system.model.geometry
-    unit = hot_rim(g.inner_radius_m, g.outer_radius_m, 1.0)
-    model = dataclasses.replace(system.model, thermal=unit, tensioning=(), guides=())
-    return assemble(model, basis=system.basis).k_prestress
+    return prestress_stiffness(system, hot_rim(g.inner_radius_m, g.outer_radius_m, 1.0), ())
 
 
 class Simulator:

@@ -27,7 +27,9 @@ from .tracking import Branch
 from .zones import Zone
 
 SCHEMA = "disk_flutter_ros/flutter_map"
-SCHEMA_VERSION = 1
+#: 2: the zones of the guide pads' static correction (``guide_static_correction``): a map of
+#: version 1 has the same keys but was computed without it, 0.05-1 % off in its zone edges.
+SCHEMA_VERSION = 2
 #: Key of the SHA-256 of the map file's whole content (every other key, canonical JSON):
 #: written by save(), checked by load(), so a map whose zones were deleted or edited is
 #: refused (model_sha256 covers only the disk).
@@ -246,7 +248,7 @@ class FlutterMap:
         if d.get("schema_version") != SCHEMA_VERSION:
             raise MapError(
                 f"{source}: schema_version = {d.get('schema_version')!r}, this program reads "
-                f"{SCHEMA_VERSION}"
+                f"{SCHEMA_VERSION}; recompute the map with disk-flutter map --out"
             )
         try:
             model = DiskModel.from_dict(d["disk"])

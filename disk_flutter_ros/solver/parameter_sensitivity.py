@@ -52,7 +52,7 @@ from .eigen import rad_s_from_rpm, rpm_from_rad_s
 from .flutter_map import FlutterMap
 from .model import DiskModel
 from .prestress import rim_profile
-from .system import DiskSystem, assemble
+from .system import DiskSystem, assemble, prestress_stiffness
 from .zones import Zone
 
 FloatArray = npt.NDArray[np.float64]
@@ -78,25 +78,21 @@ class MatrixDerivative:
     """d(model matrices)/dp of one parameter (per unit of it, SI).
 
     ``d_stiffness`` is d K0 / dp (the speed-independent conservative stiffness),
-    ``d_modal_damping`` d C_modal / dp (it also enters K as Omega C_modal T),
-    ``d_guide_damping`` d C_guides / dp.
+    ``d_modal_damping`` d C_modal / dp, ``d_guide_damping`` d C_guides / dp and
+    ``d_circulatory`` d(:attr:`.DiskSystem.circulatory`) / dp (rotating damping's Omega C_modal
+    T in K; with the guide pads' correction vectors a projection, not C_modal T itself).
     """
 
     name: str
     d_stiffness: FloatArray
     d_modal_damping: FloatArray
     d_guide_damping: FloatArray
+    d_circulatory: FloatArray
 
-    def d_state_lower(self, system: DiskSystem, omega: float) -> tuple[FloatArray, FloatArray]:
+    def d_state_lower(self, omega: float) -> tuple[FloatArray, FloatArray]:
         """The lower blocks of dA/dp at ``omega`` (rad/s): (-dK/dp, -dC/dp)."""
-        dk = self.d_stiffness + omega * self.d_modal_damping @ system.theta_derivative
+        dk = self.d_stiffness + omega * self.d_circulatory
         return -dk, -(self.d_modal_damping + self.d_guide_damping)
-
-
-def _prestress_of(system: DiskSystem, **changes: object) -> FloatArray:
-    """K_pre of the model with ``changes`` (thermal=..., tensioning=...), on the same basis."""
-    model = dataclasses.replace(system.model, guides=(), **changes)  # type: ignore[arg-type]
-    return assemble(model, basis=system.basis).k_prestress
 
 
 def parameter_derivative(system: DiskSystem, name: str) -> MatrixDerivative:
@@ -113,13 +109,17 @@ def parameter_derivative(system: DiskSystem, name: str) -> MatrixDerivative:
     model = system.model
     g = model.geometry
     if name == "inner_traction_pa":
-        return MatrixDerivative(name, system.k_edge_inner, zero, zero)
+        return MatrixDerivative(name, system.k_edge_inner, zero, zero, zero)
     if name == "outer_traction_pa":
-        return MatrixDerivative(name, system.k_edge_outer, zero, zero)
+        return MatrixDerivative(name, system.k_edge_outer, zero, zero, zero)
     if name == "youngs_modulus_pa":
         E = model.material.youngs_modulus_pa
         return MatrixDerivative(
-            name, (system.k_plate + system.k_prestress) / E, system.c_modal / (2.0 * E), zero
+            name,
+            (system.k_plate + system.k_prestress) / E,
+            system.c_modal / (2.0 * E),
+            zero,
+            system.circulatory / (2.0 * E),
         )
     if name == "thickness_m":
         h = g.thickness_m
@@ -128,12 +128,11 @@ def parameter_derivative(system: DiskSystem, name: str) -> MatrixDerivative:
             (2.0 * system.k_plate - system.k_guides) / h,
             system.c_modal / h,
             -system.c_guides / h,
+            system.circulatory / h,
         )
     if name == "rim_temperature_rise_k":
         unit = rim_profile(model, 1.0, "parameter")
-        return MatrixDerivative(
-            name, _prestress_of(system, thermal=unit, tensioning=()), zero, zero
-        )
+        return MatrixDerivative(name, prestress_stiffness(system, unit, ()), zero, zero, zero)
     if name == "tensioning_eigenstrain":
         ref = parameter_value(model, name)  # raises without bands
         # the bands scaled to 1e-3 at the strongest (a valid plastic stretch), per unit
@@ -142,8 +141,8 @@ def parameter_derivative(system: DiskSystem, name: str) -> MatrixDerivative:
             dataclasses.replace(b, eigenstrain=strain * b.eigenstrain / ref)
             for b in model.tensioning
         )
-        k_bands = _prestress_of(system, thermal=None, tensioning=bands) / strain
-        return MatrixDerivative(name, k_bands, zero, zero)
+        k_bands = prestress_stiffness(system, None, bands) / strain
+        return MatrixDerivative(name, k_bands, zero, zero, zero)
     raise ConfigError("parameter", name, f"unknown (known: {', '.join(PARAMETERS)})")
 
 
@@ -178,7 +177,7 @@ class EigenSensitivity:
 def _speed_lower(system: DiskSystem, omega: float) -> tuple[FloatArray, FloatArray]:
     """Lower blocks of dA/dOmega: (-dK/dOmega, -dC/dOmega); dC/dOmega is the gyroscopic 2T."""
     dk = 2.0 * omega * (system.k_centrifugal - system.n_squared)
-    dk = dk + system.c_modal @ system.theta_derivative
+    dk = dk + system.circulatory
     return -dk, -2.0 * system.theta_derivative
 
 
@@ -202,7 +201,7 @@ def eigen_sensitivity(
     if not np.all(np.isfinite(lam)):
         raise SolverError(f"non-finite eigenvalues at omega = {omega} rad/s")
     denom = np.einsum("ij,ij->j", Y.conj(), X)
-    d = {dv.name: _quotients(Y, X, denom, dv.d_state_lower(system, omega)) for dv in derivatives}
+    d = {dv.name: _quotients(Y, X, denom, dv.d_state_lower(omega)) for dv in derivatives}
     ds = _quotients(Y, X, denom, _speed_lower(system, omega))
     q = X[: system.size]
     q = q / np.linalg.norm(q, axis=0, keepdims=True)

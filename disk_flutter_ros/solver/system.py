@@ -20,6 +20,7 @@ becomes  q'' + (G(Omega) + C(Omega)) q' + K(Omega) q = 0  with (M = I):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,7 +38,7 @@ from .correction import (
     project_rotation,
     static_correction,
 )
-from .model import DiskModel, Guide
+from .model import DiskModel, Guide, TensioningBand, Thermal
 from .prestress import eigenstrain_stress, knots
 from .stress import centrifugal_stress, edge_load_stress
 
@@ -127,14 +128,17 @@ class DiskSystem:
         K = K + omega**2 * (self.k_centrifugal - self.n_squared)
         return K + self.k_guides if guided else K
 
+    @property
+    def circulatory(self) -> FloatArray:
+        """Circulatory stiffness of rotating damping per rad/s of speed (C_modal T, projected
+        with the correction vectors): Omega times it enters K."""
+        if self.k_circulatory is not None:
+            return self.k_circulatory
+        return self.c_modal @ self.theta_derivative
+
     def stiffness(self, omega: float) -> FloatArray:
         """Full K(Omega), including the circulatory part of rotating damping."""
-        circulatory = (
-            self.k_circulatory
-            if self.k_circulatory is not None
-            else self.c_modal @ self.theta_derivative
-        )
-        return self.conservative_stiffness(omega) + omega * circulatory
+        return self.conservative_stiffness(omega) + omega * self.circulatory
 
     def gyroscopic(self, omega: float) -> FloatArray:
         return 2.0 * omega * self.theta_derivative
@@ -188,6 +192,16 @@ def plate_modes_only(system: DiskSystem) -> DiskSystem:
     parts["dofs"] = DofTable(d.n[idx], d.s[idx], d.kind[idx])
     parts["correction"] = None
     return DiskSystem(**parts)
+
+
+def prestress_stiffness(
+    system: DiskSystem, thermal: Thermal | None, tensioning: tuple[TensioningBand, ...]
+) -> FloatArray:
+    """K_pre of ``system``'s disk with another eigenstrain (a thermal profile, rolled
+    bands) in ``system``'s coordinates. The guides are kept: the guide pads' correction
+    vectors depend on them (not on any stress), so the coordinates are the same."""
+    model = dataclasses.replace(system.model, thermal=thermal, tensioning=tensioning)
+    return assemble(model, basis=system.basis).k_prestress
 
 
 def pad_points(guide: Guide) -> tuple[FloatArray, FloatArray, FloatArray]:
