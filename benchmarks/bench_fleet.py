@@ -57,6 +57,7 @@ from disk_flutter_ros.fleet.driver import run_fleet  # noqa: E402
 from disk_flutter_ros.fleet.task import analyse_bag  # noqa: E402
 from disk_flutter_ros.solver.analysis import compute_map  # noqa: E402
 from disk_flutter_ros.solver.diskfile import load_disk  # noqa: E402
+from disk_flutter_ros.solver.flutter_map import SCHEMA_VERSION  # noqa: E402
 from disk_flutter_ros.threads import limit_process  # noqa: E402
 
 CACHE_VERSION = 2  # 2: map files carry content_sha256 (issue 18)
@@ -66,7 +67,12 @@ MILL_DAY_H = 20 * 24.0
 
 def fleet_bags(saws: int, shifts: int, duration_s: float) -> tuple[list[Path], Path]:
     key = json.dumps(
-        {"v": CACHE_VERSION, "disk": load_disk().to_dict(), "n": [saws, shifts, duration_s]},
+        {
+            "v": CACHE_VERSION,
+            "map_schema": SCHEMA_VERSION,
+            "disk": load_disk().to_dict(),
+            "n": [saws, shifts, duration_s],
+        },
         sort_keys=True,
     )
     folder = Path(tempfile.gettempdir()) / (
