@@ -127,7 +127,7 @@ def test_replay_of_a_bag_cut_at_many_offsets(which, bag_map, rechunked, tmp_path
     cuts = cuts_of(src, sorted(set(picks)))
     assert len(cuts) >= 20
     full = mcap_counts(data)
-    assert full == {SPEED: 1374, PROBES: 550}
+    assert full == {SPEED: 1382, PROBES: 554}  # the recorded bag (make bags)
     seen_partial = False
     for cut in cuts:
         path = tmp_path / f"cut_{cut}.mcap"
@@ -222,8 +222,8 @@ def test_replay_of_an_unknown_schema_reports_the_topic(bag_map, tmp_path):
                 w.add_message(ids[ch.id], msg.log_time, msg.data, msg.publish_time)
             w.finish()
     result = replay([path], bag_map, CFG)
-    assert result.message_counts[SPEED] == {"present": 1374, "analysed": 1374}
-    assert result.message_counts[PROBES] == {"present": 550, "analysed": 0}
+    assert result.message_counts[SPEED] == {"present": 1382, "analysed": 1382}
+    assert result.message_counts[PROBES] == {"present": 554, "analysed": 0}
     assert any(PROBES in e and str(path) in e and "ros2idl" in e for e in result.errors), (
         result.errors
     )

@@ -123,7 +123,9 @@ def test_replay_cli_json_contract_and_report(tmp_path):
     assert d["map_source"] == "disk model recorded in the bag"
     assert {"t_s", "state", "level", "speed_rpm"} <= set(d["events"][0])
     assert [e["state"] for e in d["events"]].count("FLUTTER") >= 1
-    assert d["message_counts"]["/saw1/probes"]["analysed"] == 550
+    assert (
+        d["message_counts"]["/saw1/probes"]["analysed"] == 554
+    )  # every probe frame of the recorded bag (make bags)
     assert d["zones_entered"] and d["recommendations"] and d["frequencies"]
     page = (tmp_path / "report" / "index.html").read_text()
     for png in ("campbell_overlay.png", "timeline.png", "envelope.png"):
