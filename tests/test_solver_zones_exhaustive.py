@@ -379,13 +379,17 @@ def test_the_map_reports_its_convergence_and_warns_above_a_tenth_of_a_percent(de
     assert np.isfinite(conv.zone_edge_error) and conv.unchecked_edges == 0
 
 
-def _edge(system, lo, hi, f_hz, tol_rpm=0.01):
+def _edge(system, lo, hi, f_hz, tol_rpm=0.01, divergence=False):
     """A zone edge of ``system`` in [lo, hi] (rpm) by bisection of the growth rate of its
-    eigenvalues within 3 Hz of ``f_hz`` (dense solves)."""
+    eigenvalues within 3 Hz of ``f_hz`` (of its real eigenvalues with ``divergence``; dense
+    solves)."""
 
     def unstable(x):
         lam = scipy.linalg.eigvals(system.state_matrix(rad_s_from_rpm(x)), check_finite=False)
-        sel = (lam.imag > 1.0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= 3.0)
+        if divergence:
+            sel = (np.abs(lam.imag) <= 1e-6 * np.abs(lam).max()) & (np.abs(lam) > 1e-3)
+        else:
+            sel = (lam.imag > 1.0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= 3.0)
         return bool(np.any(lam.real[sel] > 1e-6))
 
     u_lo = unstable(lo)
@@ -432,3 +436,26 @@ def test_the_default_map_is_converged_and_says_so(default_map, default_model, tm
     path = tmp_path / "map.json"
     default_map.save(path)
     assert FlutterMap.load(path).convergence == conv
+
+
+def test_a_divergence_edge_flagged_by_the_secant_is_located_on_the_richer_model(default_model):
+    """The default disk under +2 MPa at both edges has a divergence zone (about 2720-2807
+    rpm) where a real pair grows like the square root of the distance to the edge: the
+    one-solve secant estimate put its end 4.8 % off (a false 'not converged'). The map
+    locates the flagged edge on the richer model and says converged, and a much richer
+    basis (N = 12, S = 6, edges bisected on its own eigenvalues) agrees within 0.1 %."""
+    import dataclasses
+
+    model = dataclasses.replace(default_model, edge_loads=EdgeLoads(2e6, 2e6))
+    fmap = compute_map(model)
+    conv = fmap.convergence
+    assert conv is not None and conv.unchecked_edges == 0
+    assert conv.zone_edge_error <= 1e-3
+    assert not any("not converged" in w for w in fmap.warnings)
+    assert any(d.get("method") == "located" for d in conv.details)
+    div = [z for z in fmap.zones if z.kind == "divergence" and not z.open_end]
+    assert div
+    rich = assemble(dataclasses.replace(model, discretisation=Discretisation(12, 6, 18)))
+    for edge in (div[0].start_rpm, div[0].end_rpm):
+        ref = _edge(rich, 0.995 * edge, 1.005 * edge, 0.0, divergence=True)
+        assert abs(ref - edge) <= 1e-3 * edge, (edge, ref)

@@ -11,7 +11,12 @@ Critical speeds of the richer model come from its own pencil (exact, cheap); eac
 edge is moved by the change of the growth rate there, one eigenvalue solve of the richer
 model per edge: delta = -delta_sigma / slope, with the slope of the map's growth rate from the
 edge to the zone's peak (a secant: it over-estimates the shift where the growth rises like
-a square root, so the estimate errs on the safe side). One richer basis under-estimates the
+a square root, so the estimate errs on the safe side). An edge that estimate puts beyond
+CONVERGENCE_WARN is then located on the richer model itself (:func:`_richer_edge`: its
+stability either side of the edge, in windows widened by EDGE_WINDOW_GROWTH, then
+bisection): the secant is far off at a divergence edge, where a real pair grows like the
+square root of the distance (the default disk under +2 MPa at both edges: 4.8 % estimated,
+0.01 % against N = 12, S = 6). One richer basis under-estimates the
 error against a converged one (uncorrected default disk: 0.16 % estimated, 0.27 % against
 N = 16, S = 7): it says whether the map is converged, not by exactly how much.
 """
@@ -20,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +43,12 @@ CONVERGENCE_EXTRA_DIAMETERS = 2
 CONVERGENCE_EXTRA_CIRCLES = 1
 #: Relative error above which the map warns.
 CONVERGENCE_WARN = 1e-3
+#: Windows of :func:`_richer_edge`: the first half-width is CONVERGENCE_WARN of the edge,
+#: each next one EDGE_WINDOW_GROWTH times wider, EDGE_WINDOWS in all (up to about 6 %); the
+#: bracket found is bisected to EDGE_BISECT_FRACTION of the warning level.
+EDGE_WINDOW_GROWTH = 4.0
+EDGE_WINDOWS = 4
+EDGE_BISECT_FRACTION = 1.0 / 16.0
 #: Frequency window (Hz, and fraction) in which a zone's eigenvalue is sought.
 WINDOW_HZ = 3.0
 WINDOW_FRACTION = 0.25
@@ -117,18 +129,67 @@ def richer_model(model: DiskModel) -> DiskModel:
     return dataclasses.replace(model, discretisation=rich)
 
 
-def _growth(system: DiskSystem, rpm: float, zone: Zone, f_hz: float) -> float:
+def _zone_frequency_hz(zone: Zone, rpm: float) -> float:
+    """The zone's frequency (Hz) at ``rpm``, linear between its edges' frequencies."""
+    span = zone.end_rpm - zone.start_rpm
+    t = 0.0 if span <= 0 else min(max((rpm - zone.start_rpm) / span, 0.0), 1.0)
+    return zone.start_frequency_hz + t * (zone.end_frequency_hz - zone.start_frequency_hz)
+
+
+def _growth(
+    system: DiskSystem, rpm: float, zone: Zone, f_hz: float, others: Sequence[Zone] = ()
+) -> float:
     """Largest growth rate (1/s) of the richer model near the zone's eigenvalue at ``rpm``
-    (a dense solve: every eigenvalue in the window counts, however damped or unstable)."""
+    (a dense solve: every eigenvalue in the window counts, however damped or unstable),
+    leaving out, for a flutter zone, the eigenvalues nearer in frequency to another flutter
+    zone of ``others`` that spans ``rpm`` than to this one (overlapping zones of nearby
+    frequency: the other zone's instability is not this one's edge moving)."""
     lam = eigenvalues(system, rad_s_from_rpm(rpm))
     tol0 = zero_mode_tolerance(system)
     lam = lam[(lam.imag >= -tol0) & (np.abs(lam) > tol0)]
     if zone.kind == ZoneKind.DIVERGENCE:
         sel = np.abs(lam.imag) <= tol0
     else:
+        f = lam.imag / (2 * np.pi)
         win = max(WINDOW_HZ, WINDOW_FRACTION * abs(f_hz))
-        sel = (lam.imag > tol0) & (np.abs(lam.imag / (2 * np.pi) - f_hz) <= win)
+        sel = (lam.imag > tol0) & (np.abs(f - f_hz) <= win)
+        for o in others:
+            if o is not zone and o.kind == ZoneKind.FLUTTER and o.contains(rpm):
+                sel &= np.abs(f - f_hz) <= np.abs(f - _zone_frequency_hz(o, rpm))
     return float(np.max(lam.real[sel], initial=-np.inf))
+
+
+def _richer_edge(
+    system: DiskSystem,
+    zone: Zone,
+    edge: float,
+    inside_rpm: float,
+    f_hz: float,
+    gtol: float,
+    others: Sequence[Zone],
+) -> float | None:
+    """The richer model's edge (rpm) near the map's ``edge`` of ``zone`` (``inside_rpm`` a
+    speed inside the zone): the first window edge -/+ w (w = CONVERGENCE_WARN x edge,
+    widened EDGE_WINDOW_GROWTH-fold up to EDGE_WINDOWS times, the inner end never past
+    ``inside_rpm``) with the richer model stable outside and unstable inside, bisected to
+    EDGE_BISECT_FRACTION of w; None when no window brackets it."""
+    inward = 1.0 if inside_rpm > edge else -1.0
+    reach = abs(inside_rpm - edge)
+
+    def unstable(x: float) -> bool:
+        return _growth(system, x, zone, f_hz, others) > gtol
+
+    w = CONVERGENCE_WARN * edge
+    for _ in range(EDGE_WINDOWS):
+        out_x = max(edge - inward * w, 0.0)
+        in_x = edge + inward * min(w, reach)
+        if unstable(in_x) and not unstable(out_x):
+            while abs(in_x - out_x) > EDGE_BISECT_FRACTION * CONVERGENCE_WARN * edge:
+                mid = 0.5 * (in_x + out_x)
+                in_x, out_x = (mid, out_x) if unstable(mid) else (in_x, mid)
+            return 0.5 * (in_x + out_x)
+        w *= EDGE_WINDOW_GROWTH
+    return None
 
 
 def estimate(
@@ -165,7 +226,7 @@ def estimate(
         ):
             if not closed or edge <= 0:
                 continue
-            g_rich = _growth(rich, edge, z, f_hz)
+            g_rich = _growth(rich, edge, z, f_hz, zones)
             if not math.isfinite(g_rich):
                 unchecked += 1
                 continue
@@ -176,9 +237,19 @@ def estimate(
                 continue
             slope = (z.max_growth_rate_1_s - gtol) / span
             shift = -(g_rich - gtol) / slope
+            method = "secant"
+            if abs(shift) / edge > CONVERGENCE_WARN:
+                located = _richer_edge(rich, z, edge, inside_rpm, f_hz, gtol, zones)
+                if located is not None:
+                    shift, method = located - edge, "located"
             edge_errs.append(abs(shift) / edge)
             details.append(
-                {"what": f"{z.kind} edge", "rpm": edge, "richer_rpm_estimate": edge + shift}
+                {
+                    "what": f"{z.kind} edge",
+                    "rpm": edge,
+                    "richer_rpm_estimate": edge + shift,
+                    "method": method,
+                }
             )
     return Convergence(
         nodal_diameters=d.nodal_diameters,
