@@ -48,10 +48,10 @@ def _time_eigen_solves(sim: Simulator) -> list[float]:
     total = [0.0]
     solve = sim._solve
 
-    def timed(speed_rpm: float, traction_pa: float) -> Any:
+    def timed(*key: float) -> Any:  # (speed rpm, traction Pa, heating K)
         t = time.perf_counter()
         try:
-            return solve(speed_rpm, traction_pa)
+            return solve(*key)
         finally:
             total[0] += time.perf_counter() - t
 
