@@ -8,7 +8,9 @@ and cached in the temporary directory (keyed by the disk model and the settings)
 Timed (wall clock, best of ``--repeat``):
 
 (a) read + decode every message (``disk_flutter_ros.bag.read_messages``);
-(b) the full replay (``disk_flutter_ros.replay.replay``) with the map of the bag's disk.
+(b) the full replay (``disk_flutter_ros.replay.replay``) with the map of the bag's disk,
+    split into the read+decode of (a), the Welch segment transforms (numpy's rfft, timed
+    around each call) and the rest.
 
 Prints both, as x real time, and the ratio replay / raw read. Goal: replay >= 100x real
 time and within 3x of the raw read. With ``BENCH_PROFILE=1`` (or ``--profile``) the
@@ -31,6 +33,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -104,13 +109,30 @@ def time_read(path: Path) -> tuple[float, int]:
     return time.perf_counter() - t0, n
 
 
-def time_replay(path: Path, fmap: FlutterMap) -> tuple[float, float, int]:
-    """Wall time (s) of the full replay, the bag's duration (s) and the events found."""
-    t0 = time.perf_counter()
-    result = replay([path], fmap)
-    wall = time.perf_counter() - t0
+def time_replay(path: Path, fmap: FlutterMap) -> tuple[float, float, int, float, int]:
+    """Wall time (s) of the full replay, the bag's duration (s), the events found, and the
+    wall time (s) and rows of the Welch segment transforms in it (numpy's rfft, timed
+    around each call: 6000 calls, well under 0.1 % of the replay)."""
+    fft = [0.0, 0]
+    rfft = np.fft.rfft
+
+    def timed_rfft(a: Any, *args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return rfft(a, *args, **kwargs)
+        finally:
+            fft[0] += time.perf_counter() - t
+            fft[1] += a.shape[0] if a.ndim > 1 else 1
+
+    np.fft.rfft = timed_rfft
+    try:
+        t0 = time.perf_counter()
+        result = replay([path], fmap)
+        wall = time.perf_counter() - t0
+    finally:
+        np.fft.rfft = rfft
     assert not result.errors, result.errors
-    return wall, result.duration_s, len(result.events)
+    return wall, result.duration_s, len(result.events), fft[0], int(fft[1])
 
 
 def profile_replay(path: Path, fmap: FlutterMap, top: int) -> None:
@@ -139,7 +161,7 @@ def main(argv: list[str] | None = None) -> None:
     reads = [time_read(path) for _ in range(max(args.repeat, 1))]
     t_read, n_msgs = min(reads)
     runs = [time_replay(path, fmap) for _ in range(max(args.repeat, 1))]
-    t_replay, duration, n_events = min(runs)
+    t_replay, duration, n_events, t_fft, n_fft = min(runs)
     files = [path] if path.is_file() else [f for f in path.rglob("*") if f.is_file()]
     size = sum(f.stat().st_size for f in files) / 1e6
     print(
@@ -153,6 +175,16 @@ def main(argv: list[str] | None = None) -> None:
     )
     ok_rt = duration / t_replay >= 100.0
     ok_ratio = t_replay / t_read <= 3.0
+    rest = t_replay - t_read - t_fft
+    print(
+        f"  of the replay: the read+decode ({t_read:.2f} s, timed above), {n_fft} segment "
+        f"transforms {t_fft:.2f} s, the rest (feed, monitor, findings) {rest:.2f} s"
+    )
+    floor = t_read + t_fft
+    print(
+        f"  read + transforms alone: x{duration / floor:.1f} real time, "
+        f"{floor / t_read:.2f}x the raw read (the best these two leave)"
+    )
     print(
         f"  replay / raw read: {t_replay / t_read:.2f}  "
         f"(goal: >= 100x real time {'met' if ok_rt else 'NOT met'}, "
