@@ -130,6 +130,7 @@ def run_bag_benchmark(
         return {"disk_model": model.to_dict(), "profile": profile.to_text()}
 
     t_bag = t_bag1 = t_sim = t_write = float("inf")
+    eig1, solves1 = 0.0, 0
     messages = 0
     samples = 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -142,9 +143,12 @@ def run_bag_benchmark(
             t_bag = min(t_bag, time.perf_counter() - t0)
             messages = sum(counts.values())
             sim = Simulator(model, config=cfg, seed=1, system=system, prefetch=False)
+            eig_s = _time_eigen_solves(sim)
             t0 = time.perf_counter()
             write_sim_bag(Path(tmp) / f"one{i}", sim.run(profile), "/saw1", "saw1", metadata)
-            t_bag1 = min(t_bag1, time.perf_counter() - t0)
+            wall = time.perf_counter() - t0
+            if wall < t_bag1:
+                t_bag1, eig1, solves1 = wall, eig_s[0], sim.last_run.eigen_solves
             sim = Simulator(model, config=cfg, seed=1, system=system)
             t0 = time.perf_counter()
             events: list[SimEvent] = list(sim.run(profile))
@@ -162,6 +166,8 @@ def run_bag_benchmark(
         "samples": samples,
         "sim_bag_s": t_bag,
         "sim_bag_one_thread_s": t_bag1,
+        "one_thread_eigen_s": eig1,
+        "one_thread_eigen_solves": solves1,
         "sim_only_s": t_sim,
         "write_only_s": t_write,
     }
@@ -220,6 +226,12 @@ def main(argv: list[str] | None = None) -> None:
     )
     for what, sec, note in rows:
         print(f"  {what:20s} {sec:6.2f} s = {sim_s / sec:6.1f}x real time{note}")
+    one, eig = b["sim_bag_one_thread_s"], b["one_thread_eigen_s"]
+    print(
+        f"  of the one-thread run: {b['one_thread_eigen_solves']} eigen-decompositions "
+        f"{eig:.2f} s, the rest {one - eig:.2f} s (with no other cost, the solves alone "
+        f"would allow {sim_s / eig:.0f}x)"
+    )
     for label, sec in (
         ("one core (prefetch off)", b["sim_bag_one_thread_s"]),
         (f"{_cpus()} CPUs (prefetch on)", b["sim_bag_s"]),
