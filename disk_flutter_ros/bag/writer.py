@@ -24,16 +24,12 @@ import contextlib
 import errno
 import io
 import os
-import struct
 import threading
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from mcap._chunk_builder import ChunkBuilder
-from mcap.opcode import Opcode
-from mcap.records import MessageIndex, Statistics
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 from mcap.writer import Writer as McapWriter
 
@@ -166,81 +162,8 @@ def _check_str_dict(what: str, data: Mapping[str, str]) -> dict[str, str]:
     return dict(data)
 
 
-#: An MCAP Message record's opcode and length, then its fields: channel id, sequence, log
-#: time, publish time (the data follow).
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
-_MESSAGE_FIELDS = _MESSAGE_HEAD.size - 9
-
-
-class _DirectMessages:
-    """Adds Message records to the ``mcap`` writer's open chunk as ``Writer.add_message``
-    does (the same record bytes, chunk message index, chunk and file statistics, chunk
-    finalisation) without its per-message objects and small writes: one packed header
-    and the data. Measured: ``write_raw`` of the 2600 messages of a 20 s simulated run-up
-    (4 probes x 20 kHz in frames of 1000, speed at 50 Hz; uncompressed, chunk writes
-    included) took 55 ms through ``add_message`` and 37 ms with this, and the whole
-    ``write_sim_bag`` of those events 130 -> 100 ms (zstd), on a 2-core machine.
-
-    It reads the writer's private chunk builder and statistics, so :meth:`attach` returns
-    None (the caller keeps ``add_message``) unless they are there with the types and
-    fields this relies on (mcap 1.x); the bag tests compare the bytes with add_message's.
-    """
-
-    __slots__ = ("builder", "finalize", "stats")
-
-    def __init__(self, builder: ChunkBuilder, stats: Statistics, finalize: Any) -> None:
-        self.builder = builder
-        self.stats = stats
-        self.finalize = finalize
-
-    @staticmethod
-    def attach(writer: McapWriter) -> _DirectMessages | None:
-        builder = getattr(writer, "_Writer__chunk_builder", None)
-        stats = getattr(writer, "_Writer__statistics", None)
-        finalize = getattr(writer, "_Writer__maybe_finalize_chunk", None)
-        if not (
-            type(builder) is ChunkBuilder
-            and type(stats) is Statistics
-            and callable(finalize)
-            and all(
-                hasattr(builder, a)
-                for a in ("message_indices", "message_start_time", "message_end_time")
-            )
-            and isinstance(getattr(builder, "num_messages", None), int)
-            and callable(getattr(builder.record_writer, "write", None))
-        ):
-            return None
-        return _DirectMessages(builder, stats, finalize)
-
-    def add(self, channel_id: int, log_time: int, data: bytes, publish_time: int, seq: int) -> None:
-        head = _MESSAGE_HEAD.pack(
-            Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id, seq, log_time, publish_time
-        )  # struct.error (a field out of range) before anything is changed
-        st = self.stats
-        if st.message_count == 0 or log_time < st.message_start_time:
-            st.message_start_time = log_time
-        if log_time > st.message_end_time:
-            st.message_end_time = log_time
-        st.channel_message_counts[channel_id] += 1
-        st.message_count += 1
-        cb = self.builder
-        if cb.num_messages == 0 or log_time < cb.message_start_time:
-            cb.message_start_time = log_time
-        if log_time > cb.message_end_time:
-            cb.message_end_time = log_time
-        index = cb.message_indices.get(channel_id)
-        if index is None:
-            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
-        out = cb.record_writer
-        index.records.append((log_time, out.count))
-        cb.num_messages += 1
-        out.write(head)
-        out.write(data)
-        self.finalize()
-
-
 class _Topic:
-    __slots__ = ("channel_id", "count", "qos", "type_hash", "type_name", "written_as")
+    __slots__ = ("channel_id", "count", "qos", "type_hash", "type_name")
 
     def __init__(
         self, channel_id: int, type_name: str, qos_profiles: list[dict[str, Any]], thash: str
@@ -250,8 +173,6 @@ class _Topic:
         self.qos = qos_profiles
         self.type_hash = thash
         self.count = 0
-        #: The type name last written with as given (full_name of it is type_name).
-        self.written_as = ""
 
 
 class BagWriter:
@@ -311,7 +232,6 @@ class BagWriter:
             self._mcap.start(
                 profile="ros2", library=f"disk_flutter_ros/{__version__} {LIBRARY_IDENTIFIER}"
             )
-            self._direct = _DirectMessages.attach(self._mcap)
             for name, data in (metadata or {}).items():
                 self.add_metadata(name, data)
         except BaseException:
@@ -409,15 +329,8 @@ class BagWriter:
                 f"{topic}: {len(raw)} bytes do not start with a CDR encapsulation header"
             )
         with self._lock:
-            t = self._topics.get(topic)
-            if t is None or t.written_as != type_name:
-                t = self._topic(topic, type_name, None)
-                t.written_as = type_name  # the name as given, checked once
-            self._check_open()
-            if self._direct is not None:
-                self._direct.add(t.channel_id, log_t, raw, pub_t, sequence)
-            else:
-                self._mcap.add_message(t.channel_id, log_t, raw, pub_t, sequence)
+            t = self._topic(topic, type_name, None)
+            self._mcap.add_message(t.channel_id, log_t, raw, pub_t, sequence)
             t.count += 1
             self._t_min = log_t if self._t_min is None else min(self._t_min, log_t)
             self._t_max = log_t if self._t_max is None else max(self._t_max, log_t)
