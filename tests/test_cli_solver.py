@@ -103,6 +103,8 @@ def test_example_disk_file_in_repo_is_valid():
     example = Path(__file__).parent.parent / "examples" / "disk_3_guides.toml"
     d = json.loads(run("map", "--json", "--disk", str(example), "--rpm-max", "2500").stdout)
     assert d["disk"]["name"].startswith("example")
+    # an example to copy is a saw that can run: its rim load does not buckle it at rest
+    assert not any("statically unstable at rest" in w for w in d["warnings"]), d["warnings"]
 
 
 @pytest.mark.parametrize("value", ["-1", "x", "1.5"])
