@@ -47,7 +47,7 @@ lint: install
 	$(VENV)/bin/mypy
 
 test: lint
-	$(VPY) -m pytest -q
+	$(VPY) -m pytest -q --durations=15
 
 bench: install
 	$(VPY) benchmarks/run.py
