@@ -34,11 +34,12 @@ demo: install
 	@echo "Campbell diagram: $(OUT)/campbell.png"
 
 # A simulated mill (4 saws x 2 shifts, saw4 losing stiffness, one damaged bag) through
-# disk-flutter fleet on a local Dask cluster; exit 1 = some bag had errors (the damaged one).
+# disk-flutter fleet on a local Dask cluster, calibrating each bag's Young's modulus (the
+# demo's drift is an E drop); exit 1 = some bag had errors (the damaged one).
 fleet-demo: install
 	$(VPY) -m disk_flutter_ros.fleet.demo $(OUT)/fleet-demo/bags
 	$(VENV)/bin/disk-flutter fleet $(OUT)/fleet-demo/bags --workers 2 --out $(OUT)/fleet-demo/report \
-	  || test $$? -eq 1
+	  --calibrate-fit youngs_modulus_pa || test $$? -eq 1
 	@echo "Fleet report: $(OUT)/fleet-demo/report/index.html"
 
 lint: install

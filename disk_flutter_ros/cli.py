@@ -820,7 +820,13 @@ def cmd_fleet(args: argparse.Namespace) -> int:
     from .fleet.driver import require_dask
 
     find_bags(args.paths)  # a path that names nothing is an error before anything starts
+    fit: tuple[str, ...] = ()
+    if args.calibrate_fit is not None:
+        from .fleet.task import check_fit
+
+        fit = check_fit(args.calibrate_fit.split(","))  # before any cluster starts
     require_dask("fleet")
+    from .fleet.calibration_trend import add_calibration_trends
     from .fleet.driver import run_fleet
     from .fleet.report import fleet_document, write_fleet_report
     from .fleet.trend import saw_trends
@@ -842,8 +848,11 @@ def cmd_fleet(args: argparse.Namespace) -> int:
         shift_hours=args.shift_hours,
         progress=bar,
         on_cluster=on_cluster,
+        calibrate_fit=fit,
     )
     saws = saw_trends(run.results, args.reference_rpm, args.drift_percent / 100.0)
+    if fit:
+        add_calibration_trends(saws, run.results, fit)
     page = write_fleet_report(args.out, run.scheduler, run.workers, run.results, saws)
     damaged = [r for r in run.results if r["errors"]]
     if args.json:
@@ -862,6 +871,8 @@ def cmd_fleet(args: argparse.Namespace) -> int:
                 verdict = "DRIFTING (maintenance: saw filer)" if t["drifting"] else "steady"
                 text = f"frequency {100 * change:+.2f} %: {verdict}"
             sys.stdout.write(f"  {saw}: {len(t['bags'])} bags, {text}\n")
+            for name, p in t.get("calibration", {}).get("parameters", {}).items():
+                sys.stdout.write(f"    {name}: {printable(p['verdict'])}\n")
         for r in damaged:
             sys.stdout.write(f"  error: {r['errors'][0]}\n")
     return 1 if damaged else 0
@@ -1129,6 +1140,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         metavar="P",
         help="frequency change that flags a drifting saw (%%, default %(default)s)",
+    )
+    p.add_argument(
+        "--calibrate-fit",
+        metavar="NAME[,NAME...]",
+        help="also calibrate these parameters from each bag (names as calibrate --fit) and "
+        "report their trend per saw",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_fleet)

@@ -8,7 +8,7 @@ tasks too; then each bag is a task of its own (``task.analyse_bag``) with ``retr
 task whose worker died is rerun by the scheduler on another worker (that is Dask's own
 fault tolerance), a bag that is damaged gives a result with its errors, and a task that
 still fails is reported as that bag's error. Results already in ``out_dir`` for the same
-bag (size, mtime) and map are reused (a resumed run).
+bag (size, mtime), map and calibrated parameters are reused (a resumed run).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from ..bag import PROJECT_METADATA, BagError, read_metadata
 from ..errors import ConfigError, MissingDependencyError
 from ..solver.flutter_map import SCHEMA_VERSION
 from .discover import SHIFT_HOURS, bag_info, find_bags
-from .task import analyse_bag, done_result, file_sha256
+from .task import analyse_bag, check_fit, done_result, file_sha256
 
 INSTALL_HINT = "pip install 'disk_flutter_ros[fleet]'"
 #: Reruns of a bag's task after an error (a lost worker is rerun by Dask besides these).
@@ -204,11 +204,15 @@ def run_fleet(
     retries: int = RETRIES,
     progress: Progress | None = None,
     on_cluster: Callable[[str, int, str], None] | None = None,
+    calibrate_fit: Sequence[str] = (),
 ) -> FleetRun:
     """Analyse every bag under ``patterns`` on Dask; results are also kept in
     ``out_dir/results`` (see the module docstring). ``on_cluster(address, workers,
-    dashboard)`` is called once the cluster is up."""
+    dashboard)`` is called once the cluster is up. ``calibrate_fit``: parameter names to
+    calibrate from each bag too (``task.calibrate_bag``); a kept result is reused only if
+    it was made with the same names."""
     require_dask()
+    fit = check_fit(calibrate_fit) if calibrate_fit else ()
     if workers is not None and workers < 1:
         raise ConfigError("--workers", workers, "must be a whole number >= 1")
     if not shift_hours > 0 or 24.0 % shift_hours > 1e-9:
@@ -249,18 +253,22 @@ def run_fleet(
         results: dict[Path, dict[str, Any]] = {}
         futures = {}
         for b in bags:
-            kept = done_result(out, b, shas[bag_models[b]])
+            kept = done_result(out, b, shas[bag_models[b]], fit)
             if kept is not None:
                 results[b] = kept
                 continue
             digest = hashlib.sha1(str(b.resolve()).encode()).hexdigest()[:12]
+            # the options are in the task's key: a scheduler never hands back the result of
+            # the same bag analysed with other options
+            opts = "-cal-" + hashlib.sha1(",".join(fit).encode()).hexdigest()[:8] if fit else ""
             futures[b] = client.submit(
                 analyse_bag,
                 str(b),
                 map_of[bag_models[b]],
                 str(out.resolve()),
                 shift_hours,
-                key=f"bag-{b.stem}-{digest}-{shas[bag_models[b]][:8]}",
+                fit,
+                key=f"bag-{b.stem}-{digest}-{shas[bag_models[b]][:8]}{opts}",
                 retries=retries,
                 pure=False,
             )

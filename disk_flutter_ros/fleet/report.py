@@ -45,9 +45,32 @@ CSV_COLUMNS = [
 ]
 
 
+#: Extras of a bag calibrated (``--calibrate-fit``), only in its entry then.
+BAG_CALIBRATION = ("calibrate_fit", "calibration")
+
+
 def bag_entry(r: dict[str, Any]) -> dict[str, Any]:
-    """A bag's entry in the fleet JSON: the contract keys, then the extras."""
-    return {k: r.get(k) for k in (*BAG_KEYS, *BAG_EXTRAS)}
+    """A bag's entry in the fleet JSON: the contract keys, then the extras (and the
+    calibration, if the bag was calibrated)."""
+    entry = {k: r.get(k) for k in (*BAG_KEYS, *BAG_EXTRAS)}
+    entry.update({k: r[k] for k in BAG_CALIBRATION if k in r})
+    return entry
+
+
+def calibrated_names(results: Sequence[dict[str, Any]]) -> list[str]:
+    """The parameters calibrated in any of the results (in the order asked), else []."""
+    names: list[str] = []
+    for r in results:
+        for n in r.get("calibrate_fit") or []:
+            if n not in names:
+                names.append(n)
+    return names
+
+
+def calibration_columns(names: Sequence[str]) -> list[str]:
+    """The CSV columns a calibrated run adds after ``CSV_COLUMNS``."""
+    cols = [c for n in names for c in (f"calibrated_{n}", f"calibrated_{n}_std")]
+    return [*cols, "calibration_peaks_used", "calibration_residual_hz_rms", "calibration_note"]
 
 
 def fleet_document(
@@ -76,8 +99,29 @@ def _ratio_of(path: str, saws: dict[str, Any]) -> float | None:
     return None
 
 
+def _calibration_cells(r: dict[str, Any], names: Sequence[str]) -> dict[str, Any]:
+    got = r.get("calibration")
+    cal: dict[str, Any] = got if isinstance(got, dict) else {}
+    est = cal.get("estimates") or {}
+    row: dict[str, Any] = {}
+    for n in names:
+        row[f"calibrated_{n}"] = est[n]["value"] if n in est else None
+        row[f"calibrated_{n}_std"] = est[n]["std"] if n in est else None
+    row["calibration_peaks_used"] = cal.get("peaks_used") if cal else None
+    row["calibration_residual_hz_rms"] = cal.get("residual_hz_rms")
+    if not cal:
+        note = "not calibrated"
+    elif cal.get("refused"):
+        note = f"refused: {cal['refused']}"
+    else:
+        note = " | ".join(cal.get("warnings") or [])
+    row["calibration_note"] = note
+    return row
+
+
 def csv_rows(results: Sequence[dict[str, Any]], saws: dict[str, Any]) -> list[dict[str, Any]]:
     rows = []
+    names = calibrated_names(results)
     for r in results:
         counts = r.get("message_counts") or {}
         zones = r.get("zones_entered") or []
@@ -102,6 +146,8 @@ def csv_rows(results: Sequence[dict[str, Any]], saws: dict[str, Any]) -> list[di
         }
         for s in State:
             row[f"time_{s.value}_s"] = times.get(s.value, 0.0)
+        if names:
+            row.update(_calibration_cells(r, names))
         rows.append(row)
     return rows
 
@@ -114,7 +160,8 @@ def write_fleet_report(
     saws: dict[str, Any],
 ) -> Path:
     """Write ``index.html``, ``fleet.json``, ``fleet.csv`` (and ``trend.png`` with
-    matplotlib) into ``out_dir``; returns the HTML path."""
+    matplotlib; for calibrated results also ``calibration_<NAME>.png`` per parameter and
+    the CSV's ``calibration_columns``) into ``out_dir``; returns the HTML path."""
     from ..plots import INSTALL_HINT, matplotlib_available
     from ..plots.fleet import plot_trend
 
@@ -124,8 +171,10 @@ def write_fleet_report(
     doc["bags"] = [dict(r) for r in results]  # the file keeps everything (modes too)
     (out / "fleet.json").write_text(json.dumps(doc, indent=1) + "\n")
     rows = csv_rows(results, saws)
+    names = calibrated_names(results)
+    columns = CSV_COLUMNS + (calibration_columns(names) if names else [])
     with open(out / "fleet.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
+        w = csv.DictWriter(f, fieldnames=columns)
         w.writeheader()
         w.writerows(rows)
     e = html.escape
@@ -173,6 +222,7 @@ def write_fleet_report(
             text = f"{v:.3g}" if isinstance(v, float) else ("" if v is None else str(v))
             cells.append(f"<td>{e(text)}</td>")
         body.append(f'<tr title="{e(row["path"])}">{"".join(cells)}</tr>')
+    calibration = _calibration_section(saws, names, out, matplotlib_available()) if names else ""
     damaged = [r for r in results if r.get("errors")]
     errors = "".join(f"<li>{e(x)}</li>" for r in damaged for x in r["errors"]) or "<li>none</li>"
     page = f"""<!doctype html>
@@ -189,7 +239,7 @@ img {{ max-width: 100%; }}
 <h2>Stiffness trend per saw</h2>{figure}
 <table><tr><th>saw</th><th>reference rpm</th><th>lines</th><th>measured/predicted by bag</th>
 <th>frequency change</th><th>stiffness change</th><th>verdict</th></tr>{"".join(trend_rows)}
-</table>
+</table>{calibration}
 <h2>Per saw and shift</h2><table><tr>{head}</tr>{"".join(body)}</table>
 <h2>Damaged files and errors</h2><ul>{errors}</ul>
 </body></html>
@@ -197,3 +247,69 @@ img {{ max-width: 100%; }}
     path = out / "index.html"
     path.write_text(page)
     return path
+
+
+def _shown(name: str, v: float | None) -> str:
+    """A calibrated value in the report's unit."""
+    if v is None:
+        return ""
+    from ..plots.fleet import CALIBRATION_AXES
+
+    factor = CALIBRATION_AXES.get(name, (name, 1.0))[1]
+    return f"{v * factor:.4g}"
+
+
+def _calibration_section(saws: dict[str, Any], names: Sequence[str], out: Path, draw: bool) -> str:
+    """The HTML of the calibrated parameters' trends (figures ``calibration_<NAME>.png``)."""
+    from ..plots.fleet import CALIBRATION_AXES, plot_calibration_trend
+
+    e = html.escape
+    parts = [
+        "<h2>Calibrated parameters per saw</h2><p>Each bag's parameters fitted to its own "
+        "steady peaks (as <code>disk-flutter calibrate</code>); a saw is DRIFTING when an "
+        "estimate moved from its first calibrated bag to its last by more than 3 combined "
+        "std and by more than the physical threshold.</p>"
+    ]
+    for name in names:
+        label = CALIBRATION_AXES.get(name, (name, 1.0))[0]
+        have = any(
+            p["value"] is not None
+            for t in saws.values()
+            for p in t.get("calibration", {}).get("parameters", {}).get(name, {}).get("points", [])
+        )
+        if draw and have:
+            plot_calibration_trend(saws, name, out / f"calibration_{name}.png")
+            parts.append(
+                f'<figure><img src="calibration_{e(name)}.png" alt="{e(name)} per saw">'
+                f"<figcaption>{e(label)}: estimate ± 2 std per bag, per saw</figcaption>"
+                "</figure>"
+            )
+        rows = []
+        for saw, t in saws.items():
+            trend = t.get("calibration", {}).get("parameters", {}).get(name)
+            if trend is None:
+                continue
+            by_bag = " → ".join(
+                f"{_shown(name, p['value'])} ± {_shown(name, p['std'])}"
+                if p["value"] is not None
+                else "–"
+                for p in trend["points"]
+            )
+            notes = "; ".join(f"{p['shift']}: {p['note']}" for p in trend["points"] if p["note"])
+            sig = trend["change_sigmas"]
+            cells = (
+                saw,
+                by_bag,
+                "" if trend["change"] is None else _shown(name, trend["change"]),
+                "" if sig is None else f"{sig:.1f}",
+                trend["threshold_rule"],
+                trend["verdict"],
+                notes,
+            )
+            rows.append("<tr>" + "".join(f"<td>{e(str(x))}</td>" for x in cells) + "</tr>")
+        parts.append(
+            f"<h3>{e(name)} ({e(label)})</h3><table><tr><th>saw</th><th>by bag (± std)</th>"
+            "<th>change</th><th>change / combined std</th><th>threshold</th><th>verdict</th>"
+            f"<th>notes</th></tr>{''.join(rows)}</table>"
+        )
+    return "".join(parts)

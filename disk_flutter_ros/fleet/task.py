@@ -4,8 +4,15 @@
 :func:`analyse_bag` is pure apart from its result file: given the bag, the map file and the
 output folder it always gives the same result, so Dask may run it twice (a worker lost
 mid-job) and a later run may skip it (:func:`done_result`: the result file is kept with the
-bag's size and modification time and the map's hash). Memory is bounded: the replay streams
-the bag and keeps bounded tables (replay/decimate.py).
+bag's size and modification time, the map's hash and the calibration asked for). Memory is
+bounded: the replay streams the bag and keeps bounded tables (replay/decimate.py).
+
+With ``calibrate_fit`` (``fleet --calibrate-fit``) the same replay also collects the peaks
+of steady running, exactly as ``disk-flutter calibrate`` does (``replay.peaks.bag_peaks``:
+a passive observer, so the replay's own result is the same as without it), and the bag's
+parameters are fitted to them (``solver.calibration.calibrate``, at calibrate's default
+resolution): the same numbers as ``disk-flutter calibrate BAG --fit NAMES`` on the map's
+disk model.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import math
 import os
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +31,10 @@ import numpy as np
 
 from ..bag import PROJECT_METADATA, read_metadata
 from ..bag.reader import bag_files
-from ..errors import DiskFlutterError
+from ..errors import ConfigError, DiskFlutterError
+from ..replay.peaks import bag_peaks
 from ..replay.run import ReplayResult, replay
+from ..solver.calibration import PARAMETERS, Observation, calibrate
 from ..solver.flutter_map import FlutterMap, model_hash
 from ..solver.model import DiskModel
 from ..threads import limit_process
@@ -32,7 +42,14 @@ from ..vocabulary import STATE_LEVEL, State
 from .discover import SHIFT_HOURS, bag_info
 
 #: Version of the result file's layout (a change makes older results be recomputed).
-RESULT_VERSION = 1
+#: 2: ``calibrate_fit`` and ``calibration`` added (version 1 is version 2 without a
+#: calibration: its results are still reused by a run without ``--calibrate-fit``).
+RESULT_VERSION = 2
+#: Older layouts still reused by a run without calibration (the same content).
+UNCALIBRATED_VERSIONS = (1,)
+#: Frequency resolution (Hz) of the peaks given to the fit: ``disk-flutter calibrate``'s
+#: default (``--resolution-hz``), so that the fleet's estimates are calibrate's.
+CALIBRATION_RESOLUTION_HZ = 0.5
 #: Speed bins (rpm) of the measured mode frequencies.
 SPEED_BIN_RPM = 50.0
 #: A measured peak counts for a predicted line within this relative distance.
@@ -89,19 +106,42 @@ def result_path(out_dir: str | Path, bag: str | Path) -> Path:
     return Path(out_dir) / "results" / f"{p.stem}-{digest}.json"
 
 
-def done_result(out_dir: str | Path, bag: str | Path, map_sha256: str) -> dict[str, Any] | None:
-    """The kept result of ``bag`` if it is still valid (same bag size, mtime, map), else
-    None."""
+def check_fit(names: Sequence[str], flag: str = "--calibrate-fit") -> tuple[str, ...]:
+    """The parameter names to calibrate, checked (known, each once), as a tuple; raises a
+    ConfigError naming ``flag`` and the value."""
+    fit = tuple(n.strip() for n in names if n.strip())
+    if not fit:
+        raise ConfigError(flag, ",".join(names), f"name a parameter: {', '.join(PARAMETERS)}")
+    for n in fit:
+        if n not in PARAMETERS:
+            raise ConfigError(flag, n, f"unknown parameter (known: {', '.join(PARAMETERS)})")
+    if len(set(fit)) != len(fit):
+        raise ConfigError(flag, ",".join(fit), "a parameter is named twice")
+    return fit
+
+
+def done_result(
+    out_dir: str | Path, bag: str | Path, map_sha256: str, calibrate_fit: Sequence[str] = ()
+) -> dict[str, Any] | None:
+    """The kept result of ``bag`` if it is still valid (same bag size, mtime, map and
+    calibrated parameters), else None."""
     path = result_path(out_dir, bag)
     try:
         kept = json.loads(path.read_text())
         stamp = bag_stamp(bag)
     except (OSError, ValueError):
         return None
-    key = {**stamp, "map_sha256": map_sha256, "version": RESULT_VERSION}
-    if not isinstance(kept, dict) or any(kept.get(k) != v for k, v in key.items()):
+    if not isinstance(kept, dict):
         return None
-    return kept
+    key = {**stamp, "map_sha256": map_sha256}
+    if any(kept.get(k) != v for k, v in key.items()):
+        return None
+    fit = list(calibrate_fit)
+    if kept.get("version") == RESULT_VERSION:
+        return kept if list(kept.get("calibrate_fit") or []) == fit else None
+    if not fit and kept.get("version") in UNCALIBRATED_VERSIONS:
+        return kept
+    return None
 
 
 def _load_map(map_file: str) -> tuple[str, FlutterMap]:
@@ -116,10 +156,13 @@ def analyse_bag(
     map_file: str,
     out_dir: str | None = None,
     shift_hours: float = SHIFT_HOURS,
+    calibrate_fit: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Replay ``bag`` on the map in ``map_file`` and summarise it (see ``summarise``); the
     result is also written to ``result_path(out_dir, bag)`` (atomically) when ``out_dir``
-    is given. A damaged bag gives a result with its errors; it does not raise."""
+    is given. A damaged bag gives a result with its errors; it does not raise. With
+    ``calibrate_fit`` (parameter names) the result also has ``calibrate_fit`` and
+    ``calibration`` (see :func:`calibrate_bag`); without, it is as before."""
     global _limited
     if not _limited:  # a Dask worker process: one BLAS thread (threads.py)
         limit_process()
@@ -128,8 +171,16 @@ def analyse_bag(
     faults0 = _page_faults()
     map_sha, fmap = _load_map(map_file)
     info = bag_info(bag, shift_hours)
-    result = replay([bag], fmap, map_source=f"map file {Path(map_file).name}")
+    fit = tuple(calibrate_fit)
+    observations: list[Observation] = []
+    if fit:  # the same replay, with calibrate's passive peak collector
+        observations, result = bag_peaks([bag], fmap)
+    else:
+        result = replay([bag], fmap, map_source=f"map file {Path(map_file).name}")
     out = summarise(result, fmap)
+    if fit:
+        out["calibrate_fit"] = list(fit)
+        out["calibration"] = calibrate_bag(fmap.model, observations, fit)
     mismatch = _map_mismatch(bag, fmap)
     if mismatch:
         out["errors"].insert(0, mismatch)
@@ -162,6 +213,35 @@ def analyse_bag(
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(json.dumps(out, indent=1) + "\n")
         tmp.replace(path)
+    return out
+
+
+def calibrate_bag(
+    model: DiskModel, observations: Sequence[Observation], fit: Sequence[str]
+) -> dict[str, Any]:
+    """The parameters ``fit`` of ``model`` fitted to a bag's peaks (plain data):
+    ``estimates`` {NAME: {value, std, nominal}} (SI), ``residual_hz_rms``, ``peaks_used``,
+    ``peaks_rejected``, ``peaks_measured``, ``warnings``, ``refused`` (None, or why the fit
+    was refused: too few peaks, parameters the data do not determine, a disk without the
+    parameter) and ``fit_wall_s``."""
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {
+        "estimates": {},
+        "residual_hz_rms": None,
+        "peaks_used": 0,
+        "peaks_rejected": 0,
+        "peaks_measured": len(observations),
+        "warnings": [],
+        "refused": None,
+    }
+    try:
+        cal = calibrate(model, observations, fit, resolution_hz=CALIBRATION_RESOLUTION_HZ)
+    except DiskFlutterError as exc:
+        out["refused"] = str(exc)
+    else:
+        out.update(cal.to_dict())
+        out["warnings"] = list(cal.warnings)
+    out["fit_wall_s"] = time.perf_counter() - t0
     return out
 
 

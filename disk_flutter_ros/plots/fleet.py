@@ -28,3 +28,53 @@ def plot_trend(saws: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+#: How each calibrated parameter is drawn: (axis label, factor from its SI value).
+CALIBRATION_AXES = {
+    "rim_temperature_rise_k": ("rim temperature rise over the eye (K)", 1.0),
+    "youngs_modulus_pa": ("Young's modulus (GPa)", 1e-9),
+    "thickness_m": ("thickness (mm)", 1e3),
+    "tensioning_eigenstrain": ("tensioning eigenstrain (1e-4)", 1e4),
+}
+
+
+def plot_calibration_trend(saws: dict[str, Any], name: str, path: Path) -> None:
+    """One calibrated parameter per saw: each bag's estimate +- 2 std in time order (the
+    saws side by side, slightly offset), the model's value dashed; ``saws``: the fleet
+    report's per-saw trends with their ``calibration``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    label, factor = CALIBRATION_AXES.get(name, (name, 1.0))
+    fig, ax = plt.subplots(figsize=(8, 4))
+    drawn = [s for s, t in saws.items() if name in t.get("calibration", {}).get("parameters", {})]
+    nominal = None
+    for i, saw in enumerate(drawn):
+        trend = saws[saw]["calibration"]["parameters"][name]
+        nominal = trend["nominal"] if trend["nominal"] is not None else nominal
+        offset = 0.08 * (i - (len(drawn) - 1) / 2)
+        xs, ys, es = [], [], []
+        for k, p in enumerate(trend["points"], start=1):
+            if p["value"] is not None:
+                xs.append(k + offset)
+                ys.append(p["value"] * factor)
+                es.append(2.0 * p["std"] * factor)
+        if not xs:
+            continue
+        text = f"{saw}" + (" DRIFTING" if trend["drifting"] else "")
+        ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, label=text)
+    if nominal is not None:
+        ax.axhline(nominal * factor, color="grey", ls="--", lw=1, label="model (map)")
+    ax.set_xlabel("bag of the saw, in time order (shift)")
+    ax.set_ylabel(label)
+    ax.set_title(f"Calibrated {name}: estimate +- 2 std per bag")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
