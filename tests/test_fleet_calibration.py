@@ -245,8 +245,14 @@ def test_a_drift_needs_both_three_combined_std_and_the_physical_threshold():
         _result("e", 1, 2.00e11, 1e9),
         _result("e", 2, 0.0, 0.0, refused="peaks = 0: too few measured peaks"),
     ]
+    # a bag of unknown time (damaged before its first stamp) is listed last, not trended
+    unknown = _result("a", 0, 1.5e11, 1e9)
+    unknown["start_ns"], unknown["shift"] = -1, "unknown"
+    results.insert(0, unknown)
     t = {saw: v["parameters"][E] for saw, v in calibration_trends(results, [E]).items()}
     assert t["a"]["drifting"] and t["d"]["drifting"]
+    assert [p["shift"] for p in t["a"]["points"]] == [1, 2, "unknown"]
+    assert t["a"]["first"] == 2.00e11 and "time unknown" in t["a"]["points"][-1]["note"]
     assert t["a"]["change_sigmas"] == pytest.approx(12e9 / math.hypot(1e9, 1e9))
     assert "6.0 % less stiff" in t["a"]["verdict"]
     assert not t["b"]["drifting"] and "under 3 %" in t["b"]["verdict"]

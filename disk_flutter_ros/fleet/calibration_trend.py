@@ -133,7 +133,11 @@ def _words(name: str, first: dict[str, Any], last: dict[str, Any]) -> str:
 def parameter_trend(name: str, rs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The trend of one parameter over a saw's bags (in the order given: time order)."""
     points = [_point(r, name) for r in rs]
-    est = [p for p in points if p["value"] is not None]
+    for p in points:
+        if p["start_ns"] < 0:
+            p["note"] = "; ".join(x for x in ("time unknown: not in the trend", p["note"]) if x)
+    # a bag of unknown time (no readable stamp) cannot be put in order: not in the trend
+    est = [p for p in points if p["value"] is not None and p["start_ns"] >= 0]
     out: dict[str, Any] = {
         "unit": UNITS[name],
         "nominal": est[0]["nominal"] if est else None,
@@ -147,7 +151,7 @@ def parameter_trend(name: str, rs: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "threshold": None,
         "threshold_rule": _rule(name),
         "drifting": False,
-        "verdict": f"no trend: {len(est)} of {len(points)} bags calibrated",
+        "verdict": f"no trend: {len(est)} of {len(points)} bags calibrated (and of known time)",
     }
     if len(est) < 2:
         return out
@@ -190,13 +194,15 @@ def calibration_trends(
     results: Sequence[dict[str, Any]], fit: Sequence[str]
 ) -> dict[str, dict[str, Any]]:
     """``{saw: {"fit", "parameters": {NAME: trend}, "drifting", "advice"}}`` of the per-bag
-    results (``task.analyse_bag`` with ``calibrate_fit``); bags in time order."""
+    results (``task.analyse_bag`` with ``calibrate_fit``); bags in time order (those of
+    unknown time, e.g. damaged before their first stamp, last and out of the trend)."""
     by_saw: dict[str, list[dict[str, Any]]] = {}
     for r in results:
         by_saw.setdefault(r["saw"], []).append(r)
     out: dict[str, dict[str, Any]] = {}
     for saw, rs in sorted(by_saw.items()):
-        rs = sorted(rs, key=lambda r: (r.get("start_ns", -1), r["path"]))
+        # time order; bags of unknown time (start_ns -1) after the others
+        rs = sorted(rs, key=lambda r: (r.get("start_ns", -1) < 0, r.get("start_ns", -1), r["path"]))
         params = {name: parameter_trend(name, rs) for name in fit}
         advice = [t["verdict"] for t in params.values() if t["drifting"]]
         out[saw] = {

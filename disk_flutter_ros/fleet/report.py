@@ -249,14 +249,14 @@ img {{ max-width: 100%; }}
     return path
 
 
-def _shown(name: str, v: float | None) -> str:
+def _shown(name: str, v: float | None, digits: int = 4) -> str:
     """A calibrated value in the report's unit."""
     if v is None:
         return ""
     from ..plots.fleet import CALIBRATION_AXES
 
     factor = CALIBRATION_AXES.get(name, (name, 1.0))[1]
-    return f"{v * factor:.4g}"
+    return f"{v * factor:.{digits}g}"
 
 
 def _calibration_section(saws: dict[str, Any], names: Sequence[str], out: Path, draw: bool) -> str:
@@ -290,7 +290,7 @@ def _calibration_section(saws: dict[str, Any], names: Sequence[str], out: Path, 
             if trend is None:
                 continue
             by_bag = " → ".join(
-                f"{_shown(name, p['value'])} ± {_shown(name, p['std'])}"
+                f"{_shown(name, p['value'])} ± {_shown(name, p['std'], 2)}"
                 if p["value"] is not None
                 else "–"
                 for p in trend["points"]
@@ -300,7 +300,14 @@ def _calibration_section(saws: dict[str, Any], names: Sequence[str], out: Path, 
             cells = (
                 saw,
                 by_bag,
-                "" if trend["change"] is None else _shown(name, trend["change"]),
+                ""
+                if trend["change"] is None
+                else _shown(name, trend["change"], 3)
+                + (
+                    ""
+                    if trend["change_relative"] is None
+                    else f" ({100 * trend['change_relative']:+.1f} %)"
+                ),
                 "" if sig is None else f"{sig:.1f}",
                 trend["threshold_rule"],
                 trend["verdict"],

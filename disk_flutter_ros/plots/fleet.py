@@ -21,6 +21,7 @@ def plot_trend(saws: dict[str, Any], path: Path) -> None:
         y = [p["frequency_ratio"] for p in t["points"]]
         label = f"{saw} ({t['reference_rpm']:.0f} rpm)" + (" DRIFTING" if t["drifting"] else "")
         ax.plot(range(1, len(y) + 1), y, marker="o", label=label)
+    ax.xaxis.get_major_locator().set_params(integer=True)  # type: ignore[call-arg]
     ax.set_xlabel("bag of the saw, in time order")
     ax.set_ylabel("measured / predicted frequency")
     ax.grid(True, alpha=0.3)
@@ -47,20 +48,27 @@ def plot_calibration_trend(saws: dict[str, Any], name: str, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
 
     label, factor = CALIBRATION_AXES.get(name, (name, 1.0))
     fig, ax = plt.subplots(figsize=(8, 4))
     drawn = [s for s, t in saws.items() if name in t.get("calibration", {}).get("parameters", {})]
+    # the x axis: the fleet's shifts in time order (bags of unknown time are not drawn)
+    first_ns: dict[str, int] = {}
+    for saw in drawn:
+        for p in saws[saw]["calibration"]["parameters"][name]["points"]:
+            if p["start_ns"] >= 0:
+                first_ns[p["shift"]] = min(first_ns.get(p["shift"], p["start_ns"]), p["start_ns"])
+    shifts = sorted(first_ns, key=lambda k: (first_ns[k], k))
+    place = {k: i + 1 for i, k in enumerate(shifts)}
     nominal = None
     for i, saw in enumerate(drawn):
         trend = saws[saw]["calibration"]["parameters"][name]
         nominal = trend["nominal"] if trend["nominal"] is not None else nominal
         offset = 0.08 * (i - (len(drawn) - 1) / 2)
         xs, ys, es = [], [], []
-        for k, p in enumerate(trend["points"], start=1):
-            if p["value"] is not None:
-                xs.append(k + offset)
+        for p in trend["points"]:
+            if p["value"] is not None and p["shift"] in place and p["start_ns"] >= 0:
+                xs.append(place[p["shift"]] + offset)
                 ys.append(p["value"] * factor)
                 es.append(2.0 * p["std"] * factor)
         if not xs:
@@ -69,10 +77,10 @@ def plot_calibration_trend(saws: dict[str, Any], name: str, path: Path) -> None:
         ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, label=text)
     if nominal is not None:
         ax.axhline(nominal * factor, color="grey", ls="--", lw=1, label="model (map)")
-    ax.set_xlabel("bag of the saw, in time order (shift)")
+    ax.set_xticks(range(1, len(shifts) + 1), shifts)
+    ax.set_xlabel("shift (UTC date / shift of the day)")
     ax.set_ylabel(label)
-    ax.set_title(f"Calibrated {name}: estimate +- 2 std per bag")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_title(f"Calibrated {name}: estimate \u00b1 2 std per bag")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
