@@ -142,3 +142,23 @@ def test_bad_fit_names(fit: list[str], match: str) -> None:
 def test_too_few_peaks() -> None:
     with pytest.raises(ConfigError, match="too few"):
         calibrate(load_disk(), [Observation(1000.0, 50.0)], ["youngs_modulus_pa"])
+
+
+def test_only_persistent_peaks_are_lines():
+    """At one steady speed: two lines seen in every look (jittering by 0.05 Hz), one weaker
+    line seen in a third of them, and 60 noise peaks seen once each. The lines are kept, each
+    once at its median; the noise is not."""
+    from disk_flutter_ros.solver.calibration import _distinct_lines
+
+    rng = np.random.default_rng(3)
+    looks = 240
+    obs = [Observation(1055.0, 7.9 + rng.uniform(-0.05, 0.05)) for _ in range(looks)]
+    obs += [Observation(1055.2, 35.0 + rng.uniform(-0.05, 0.05)) for _ in range(looks)]
+    obs += [Observation(1054.9, 54.0 + rng.uniform(-0.05, 0.05)) for _ in range(looks // 3)]
+    noise = np.linspace(12.0, 30.0, 60)  # 0.3 Hz apart: each its own cluster
+    obs += [Observation(1055.0, float(f)) for f in noise]
+    lines = _distinct_lines(obs, resolution_hz=0.5)
+    freqs = sorted(o.freq_hz for o in lines)
+    assert len(freqs) == 3
+    np.testing.assert_allclose(freqs, [7.9, 35.0, 54.0], atol=0.05)
+    assert all(abs(o.speed_rpm - 1055.0) <= 0.25 for o in lines)

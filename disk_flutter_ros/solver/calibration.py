@@ -66,6 +66,9 @@ MAX_SPEED_GROUPS = 16
 #: Model evaluations per least-squares stage (each: an assembly and one eigen-solve per
 #: speed group).
 MAX_EVALUATIONS = 25
+#: A line is a cluster of peaks seen in at least this fraction of the looks at its speed
+#: group's most persistent line (see :func:`_distinct_lines`).
+PERSISTENT_FRACTION = 0.2
 #: A peak farther than this many resolutions from every model line is not used.
 OUTLIER_RESOLUTIONS = 2.0
 MAX_REJECTION_ROUNDS = 4
@@ -224,7 +227,10 @@ def _distinct_lines(obs: Sequence[Observation], resolution_hz: float) -> list[Ob
     """One observation per line per speed group: the peaks of one group closer than a
     quarter of ``resolution_hz`` to each other are one line seen in successive spectra, merged
     into their median (weight: their count), so the fit's uncertainty counts lines, not
-    repeated looks at one line."""
+    repeated looks at one line. A cluster seen in fewer than PERSISTENT_FRACTION of the looks
+    at the group's most persistent line is noise, not a line: a steady bag of 60 s at one
+    speed has, besides its 4-5 lines seen about 240 times each, some 50 peaks seen 1-20
+    times, and fitting those as lines put E 3 % off at 7 std."""
     groups: dict[float, list[Observation]] = {}
     for o in obs:
         groups.setdefault(round(o.speed_rpm / SPEED_BIN_RPM), []).append(o)
@@ -233,7 +239,11 @@ def _distinct_lines(obs: Sequence[Observation], resolution_hz: float) -> list[Ob
         members.sort(key=lambda o: o.freq_hz)
         f = np.array([o.freq_hz for o in members])
         starts = np.flatnonzero(np.diff(f, prepend=-np.inf) > resolution_hz / 4)
-        for lo, hi in zip(starts, [*starts[1:], f.size], strict=True):
+        bounds = list(zip(starts, [*starts[1:], f.size], strict=True))
+        most = max(hi - lo for lo, hi in bounds)
+        for lo, hi in bounds:
+            if hi - lo < PERSISTENT_FRACTION * most:
+                continue
             cluster = members[lo:hi]
             out.append(
                 Observation(
