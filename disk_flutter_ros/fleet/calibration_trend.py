@@ -30,11 +30,12 @@ SIGMAS = 3.0
 #: - ``youngs_modulus_pa``, 3 %: steel's modulus does not change in service, so a change of
 #:   the fitted E is a change of the saw's stiffness of another origin (lost tension, a
 #:   crack, a body running hot): 3 % of stiffness is 1.5 % in frequency and moves the first
-#:   zone's edges by about 35 rpm, half its width. Not less: the fits of short bags scatter
-#:   more than their std says. On the fleet demo's six steady 8 s bags (2 probes at 10 kHz,
-#:   true E 200 GPa) the estimates were 197.8-201.6 GPa, 0.7 % sd, against a reported std of
-#:   0.3-0.4 %: the difference of two bags of a steady saw has about 1 % sd, and a steady saw
-#:   moved -1.9 % at 3.6 combined std, so 1 % flagged it; 3 % is 3 sd of that difference.
+#:   zone's edges by about 35 rpm, half its width. Not less: short bags scatter. On the
+#:   fleet demo's six steady 8 s bags (2 probes at 10 kHz, true E 200 GPa) the estimates are
+#:   197.9-201.5 GPa (std 0.5-1.2 GPa; before calibration kept only persistent peaks:
+#:   197.8-201.6 GPa with std 0.3-0.4 %, and a steady saw moved -1.9 % at 3.6 combined
+#:   std, which 1 % flagged): the difference of two such bags has about 1 % sd, and 3 % is 3
+#:   sd of it. Bags of a minute scatter 0.1 % (README, fleet section).
 #: - ``thickness_m``, 1.5 %: the frequencies go as sqrt(E) h, so 1.5 % of gauge is the
 #:   frequency change of 3 % in E (25 µm on a 1.7 mm saw).
 #: - ``tensioning_eigenstrain``, 10 %: a tenth of the rolled-in stretch (3e-5 of a 3e-4
