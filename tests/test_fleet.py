@@ -12,12 +12,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("distributed")
+
+from fleet_support import BIN, COMPARED, ENV
 
 from disk_flutter_ros.bag import PROJECT_METADATA, read_metadata
 from disk_flutter_ros.fleet.demo import simulate_fleet
@@ -25,25 +26,6 @@ from disk_flutter_ros.fleet.task import analyse_bag
 from disk_flutter_ros.replay.run import replay
 
 from rosproc import REPO
-
-ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-ENV["PYTHONPATH"] = os.pathsep.join([str(REPO), ENV.get("PYTHONPATH", "")])
-BIN = Path(sys.executable).parent
-#: The per-bag keys that must equal a serial replay's.
-COMPARED = (
-    "saw",
-    "shift",
-    "message_counts",
-    "worst_state",
-    "zones_entered",
-    "errors",
-    "time_in_state_s",
-    "lockins",
-    "alarms",
-    "worst_amplitude_m",
-    "duration_s",
-    "modes",
-)
 
 
 @pytest.fixture(scope="module")

@@ -8,14 +8,13 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
 pytest.importorskip("distributed")
+
+from fleet_support import BIN, COMPARED, ENV
 
 from disk_flutter_ros.fleet.calibration_trend import calibration_trends
 from disk_flutter_ros.fleet.demo import simulate_fleet
@@ -24,9 +23,6 @@ from disk_flutter_ros.fleet.task import RESULT_VERSION, done_result, file_sha256
 
 from rosproc import REPO
 
-ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-ENV["PYTHONPATH"] = os.pathsep.join([str(REPO), ENV.get("PYTHONPATH", "")])
-BIN = Path(sys.executable).parent
 E = "youngs_modulus_pa"
 #: The keys of a per-bag result without --calibrate-fit (as before the flag existed).
 PLAIN_KEYS = {
@@ -54,21 +50,6 @@ PLAIN_KEYS = {
     "bag_size",
     "bag_mtime_ns",
 }
-#: The analysis itself, which the flag must not change.
-ANALYSIS = (
-    "saw",
-    "shift",
-    "message_counts",
-    "worst_state",
-    "zones_entered",
-    "errors",
-    "time_in_state_s",
-    "lockins",
-    "alarms",
-    "worst_amplitude_m",
-    "duration_s",
-    "modes",
-)
 
 
 def cli(*args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
@@ -167,7 +148,7 @@ def test_without_the_flag_the_results_are_unchanged(mill):
     # the flag adds the calibration and changes nothing of the analysis
     for p, c in zip(plain_kept["bags"], cal_kept["bags"], strict=True):
         assert p["path"] == c["path"]
-        for k in ANALYSIS:
+        for k in COMPARED:
             assert p[k] == c[k], k
     for saw, t in plain["saws"].items():
         assert {k: v for k, v in cal["saws"][saw].items() if k != "calibration"} == t
