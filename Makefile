@@ -47,8 +47,12 @@ lint: install
 	$(VENV)/bin/ruff format --check disk_flutter_ros tests benchmarks
 	$(VENV)/bin/mypy
 
+# Two passes: the tests without ROS 2 process timelines on 2 workers (one file per worker
+# at a time: each file keeps its own ROS domains and module fixtures), then the ones marked
+# `serial` (ROS 2 processes checked against a timeline) alone on the machine.
 test: lint
-	$(VPY) -m pytest -q --durations=15
+	$(VPY) -m pytest -q -n 2 --dist loadfile -m "not serial" --durations=10
+	$(VPY) -m pytest -q -m serial --durations=10
 
 bench: install
 	$(VPY) benchmarks/run.py

@@ -27,6 +27,9 @@ import pytest
 
 from rosproc import REPO, monitor_args, processes, ros_env
 
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
+
 CHROMIUM = os.environ.get("DASHBOARD_CHROMIUM", "/usr/bin/chromium")
 ARTIFACTS = Path(os.environ.get("DASHBOARD_ARTIFACTS", REPO / "tests" / "artifacts"))
 DOMAIN = 86

@@ -7,7 +7,8 @@ the status, safe speed, spectrum and /diagnostics. tests/fault_publisher.py publ
 
 1. 6 s at the reference load: after the first 2 s (the node's warm-up), the node is
    never behind by more than one update period in any /diagnostics window
-   (``input_max_queue_delay_s`` <= 0.1 s, ``input_status`` without "behind");
+   (``input_max_queue_delay_s`` <= 0.1 s, no frame waiting longer in the input queue,
+   at most one late timer tick in all those windows: a hiccup of the machine);
 2. 10 s at 10x the frame rate (800 frames/s, 200 kHz in 1000-sample frames): the node
    keeps publishing at its rate, its memory is flat during the burst (ring buffers and
    bounded queues), and it drops nothing: its input queue (500 frames, 0.625 s of the
@@ -27,12 +28,16 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import sys
 import time
 from pathlib import Path
 
 import pytest
+
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
 
 DOMAIN = 100
 SLOW_DELAY_S = 0.5
@@ -232,7 +237,17 @@ def test_burst_stall_and_slow_subscriber(map_file, tmp_path):
     queue_delays = sorted(float(d[3]["input_max_queue_delay_s"]) for d in reference)
     for d in reference:
         assert float(d[3]["input_max_queue_delay_s"]) <= period_s, window(d)
-        assert "behind" not in d[3]["input_status"], window(d)
+        assert "waited more than" not in d[3]["input_status"], window(d)
+    # A late timer tick is the node behind only if it repeats: one isolated tick is a
+    # hiccup of the whole machine (CI once showed a window with 1 late tick, a 0.31 s
+    # stamp-to-arrival lag, 7 ms queue delay and 7 ms updates: the frames were late
+    # before they reached the node, and its own work was not).
+    late_ticks = [
+        re.search(r"behind: (\d+) updates more than", d[3]["input_status"]) for d in reference
+    ]
+    assert sum(int(m.group(1)) for m in late_ticks if m) <= 1, [
+        window(d) for d, m in zip(reference, late_ticks, strict=True) if m
+    ]
 
     # 2. The burst: the node keeps its update rate, its memory is flat, and it drops
     # nothing (its input queue holds the frames that arrive during an update).

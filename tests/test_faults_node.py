@@ -29,6 +29,10 @@ from test_faults_support import (
 
 from rosproc import processes, ros_env
 
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
+
+
 CONTENT = ["nan", "inf", "empty", "saturated", "flat", "huge"]
 RATES = ["rate_zero", "rate_nan", "rate_negative", "rate_huge", "rate_wrong", "rate_changing"]
 STAMPS = ["duplicate", "out_of_order", "bad_stamp", "unconfigured_probe"]

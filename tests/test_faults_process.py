@@ -37,6 +37,10 @@ from test_faults_support import (
 
 from rosproc import REPO, Listener, processes, ros_env
 
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
+
+
 DOMAIN_PUBLISHERS = 97
 DOMAIN_RESTART = 98
 DOMAIN_START = 99

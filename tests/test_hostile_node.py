@@ -14,6 +14,9 @@ from hostile_support import CLI, assert_clean, run_bounded
 
 from rosproc import REPO, Listener, monitor_args, processes, ros_env
 
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
+
 PUBLISHER = str(REPO / "tests" / "hostile_publisher.py")
 QUICK = {
     "monitor.min_dwell_s": "0.5",

@@ -307,6 +307,7 @@ DOMAIN = 110
 NODE_NS = "/saw1"  # the bag's namespace
 
 
+@pytest.mark.serial  # ROS 2 processes on a timeline: make test's serial pass
 def test_live_node_calibrates_and_agrees_with_the_replay(
     heating_bag, calibrated_replay, true_zones, default_map, tmp_path
 ) -> None:

@@ -21,6 +21,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
+
 DOMAIN_EXACT = 73
 DOMAIN_KILL = 74
 DOMAIN_CLI = 75

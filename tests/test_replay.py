@@ -144,6 +144,7 @@ def test_replay_is_much_faster_than_real_time(bag_map):
     assert result.duration_s / wall > 5.0  # the benchmark has the real figures
 
 
+@pytest.mark.serial  # ROS 2 processes on a timeline: make test's serial pass
 def test_live_node_fed_by_republish_matches_the_offline_replay(bag_map, tmp_path):
     from disk_flutter_msgs.msg import FlutterStatus
 
@@ -151,7 +152,7 @@ def test_live_node_fed_by_republish_matches_the_offline_replay(bag_map, tmp_path
 
     bag = BAGS / "runup-through-zone.mcap"
     offline = replay([bag], bag_map).state_sequence()
-    domain = 68
+    domain = 71
     env = ros_env(domain, tmp_path / "log")
     map_file = tmp_path / "map.json"
     bag_map.save(map_file)

@@ -32,6 +32,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
+
+
 REPO = Path(__file__).resolve().parents[1]
 MSG_DIR = REPO / "msg_schemas" / "msg"
 MSG_NAMES = ("SpindleSpeed", "ProbeFrame", "FlutterStatus", "SafeSpeed", "Spectrum")

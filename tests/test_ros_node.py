@@ -17,6 +17,9 @@ import pytest
 
 from rosproc import REPO, Listener, monitor_args, processes, ros_env
 
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
+
 DOMAIN = 64
 NS = "/saw7"
 

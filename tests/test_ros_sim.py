@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from rosproc import Listener, monitor_args, processes, ros_env
+
+#: ROS 2 processes on timelines: run alone, in make test's serial pass.
+pytestmark = pytest.mark.serial
 
 DOMAIN = 66
 

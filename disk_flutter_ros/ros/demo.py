@@ -202,7 +202,7 @@ def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.s
     finally:
         signal.signal(signal.SIGTERM, previous)
         children.stop()
-        executor.shutdown()
+        executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
         rclpy.shutdown(context=ctx)
         if interrupted:

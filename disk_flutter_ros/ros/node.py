@@ -34,7 +34,6 @@ from disk_flutter_msgs.msg import FlutterStatus, ProbeFrame, SafeSpeed, Spectrum
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
@@ -60,6 +59,7 @@ from ..vocabulary import (
 from . import convert, params, qos
 from .calibration_hook import CalibrationHook
 from .input_health import InputHealth
+from .shutdown import STOPPING, is_shutdown
 
 
 def load_flutter_map(cfg: params.NodeConfig, log: Any = None) -> FlutterMap:
@@ -361,7 +361,7 @@ def run(args: Sequence[str] | None = None) -> int:
         gc.collect()
         gc.freeze()
         rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except STOPPING:
         pass
     except DiskFlutterError as exc:
         sys.stderr.write(f"disk-flutter monitor: error: {exc}\n")
@@ -374,6 +374,9 @@ def run(args: Sequence[str] | None = None) -> int:
         )
         sys.stderr.write(f"disk-flutter monitor: error: parameter {exc}{hint}\n")
         code = 2
+    except RuntimeError as exc:  # rclpy's, when the context was shut down under spin
+        if not is_shutdown(exc, rclpy.get_default_context()):
+            raise
     finally:
         if node is not None:
             node.destroy_node()

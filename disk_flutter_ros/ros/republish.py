@@ -7,12 +7,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rosgraph_msgs.msg import Clock
 
 from ..bag import BagReader, summary
 from ..vocabulary import CLOCK_TOPIC
 from . import convert, pacing, qos
+from .shutdown import STOPPING, is_shutdown
 from .types import message_class
 
 #: How long to wait for subscribers to match before playing (s).
@@ -65,8 +65,11 @@ def republish(
                 clock.publish(Clock(clock=convert.to_time(raw.log_time_ns)))
                 pub.publish(raw.data)  # type: ignore[attr-defined]
                 counts[raw.topic] = counts.get(raw.topic, 0) + 1
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except STOPPING:
         pass
+    except RuntimeError as exc:  # rclpy's, when the context was shut down mid-publish
+        if not is_shutdown(exc, node.context):
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -14,12 +14,12 @@ from collections.abc import Iterable
 
 import rclpy
 from disk_flutter_msgs.msg import ProbeFrame, SpindleSpeed
-from rclpy.executors import ExternalShutdownException
 from rosgraph_msgs.msg import Clock
 
 from ..sim import ProbeFrameData, SimEvent, SpeedSample
 from ..vocabulary import CLOCK_TOPIC, DEFAULT_NAMESPACE, PROBE_TOPIC, SIM_NODE_NAME, SPEED_TOPIC
 from . import convert, pacing, qos
+from .shutdown import STOPPING, is_shutdown
 
 
 def publish_live(
@@ -85,8 +85,11 @@ def publish_live(
                 counts[PROBE_TOPIC] += 1
             if callable(on_publish):
                 on_publish(ev)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except STOPPING:
         pass
+    except RuntimeError as exc:  # rclpy's, when the context was shut down mid-publish
+        if not is_shutdown(exc, node.context):
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
