@@ -14,7 +14,7 @@ def test_a_runtime_error_is_the_stop_only_once_the_context_is_shut_down():
     from disk_flutter_ros.ros.shutdown import is_shutdown
 
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=0)
+    rclpy.init(context=ctx, domain_id=119)
     try:
         err = RuntimeError("failed to initialize wait set: the given context is not valid")
         assert not is_shutdown(err, ctx)  # context alive: a real error
@@ -35,7 +35,7 @@ def test_the_executor_race_raises_a_runtime_error_on_a_shut_down_context():
     from disk_flutter_ros.ros.shutdown import is_shutdown
 
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=0)
+    rclpy.init(context=ctx, domain_id=119)
     executor = SingleThreadedExecutor(context=ctx)
     rclpy.shutdown(context=ctx)
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -44,3 +44,20 @@ def test_the_executor_race_raises_a_runtime_error_on_a_shut_down_context():
         _rclpy.WaitSet(0, 0, 0, 0, 0, 0, ctx.handle)
     assert is_shutdown(info.value, ctx)
     executor.shutdown(timeout_sec=0.1)
+
+
+def test_a_publishing_loop_ends_quietly_on_the_stop_and_not_on_an_error():
+    from disk_flutter_ros.ros.shutdown import publishing
+
+    rclpy.init(domain_id=119)
+    node = rclpy.create_node("shutdown_probe")
+    with publishing(node):
+        rclpy.shutdown()  # what rclpy's signal handler does from its thread
+        raise RuntimeError("publisher's context is invalid")
+    assert not rclpy.ok()
+
+    rclpy.init(domain_id=119)
+    node = rclpy.create_node("shutdown_probe")
+    with pytest.raises(RuntimeError, match="a real one"), publishing(node):
+        raise RuntimeError("a real one")  # context still valid: not the stop
+    assert not rclpy.ok()  # shut down all the same

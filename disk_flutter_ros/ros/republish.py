@@ -12,7 +12,7 @@ from rosgraph_msgs.msg import Clock
 from ..bag import BagReader, summary
 from ..vocabulary import CLOCK_TOPIC
 from . import convert, pacing, qos
-from .shutdown import STOPPING, is_shutdown
+from .shutdown import publishing
 from .types import message_class
 
 #: How long to wait for subscribers to match before playing (s).
@@ -45,7 +45,7 @@ def republish(
                     message_class(info.type_name), topic, qos.offered(topic)
                 )
     pacing.wait_for_subscribers([clock, *pubs.values()], 1, DISCOVERY_WAIT_S)
-    try:
+    with publishing(node):
         wall0 = time.monotonic()
         t0: int | None = None
         for path in bags:
@@ -65,12 +65,4 @@ def republish(
                 clock.publish(Clock(clock=convert.to_time(raw.log_time_ns)))
                 pub.publish(raw.data)  # type: ignore[attr-defined]
                 counts[raw.topic] = counts.get(raw.topic, 0) + 1
-    except STOPPING:
-        pass
-    except RuntimeError as exc:  # rclpy's, when the context was shut down mid-publish
-        if not is_shutdown(exc, node.context):
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     return counts

@@ -10,8 +10,13 @@ with the context still valid is a real one and is raised.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 
 #: What a process that was asked to stop may see at the moment it stops.
 STOPPING = (KeyboardInterrupt, ExternalShutdownException)
@@ -23,3 +28,19 @@ def is_shutdown(exc: BaseException, context: Context) -> bool:
     if isinstance(exc, STOPPING):
         return True
     return isinstance(exc, RuntimeError) and not context.ok()
+
+
+@contextmanager
+def publishing(node: Node) -> Iterator[None]:
+    """Around a publishing loop: a stop ends it quietly (see :func:`is_shutdown`), any other
+    error passes; the node is destroyed and rclpy shut down in every case."""
+    try:
+        yield
+    except STOPPING:
+        pass
+    except RuntimeError as exc:
+        if not is_shutdown(exc, node.context):
+            raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -19,7 +19,7 @@ from rosgraph_msgs.msg import Clock
 from ..sim import ProbeFrameData, SimEvent, SpeedSample
 from ..vocabulary import CLOCK_TOPIC, DEFAULT_NAMESPACE, PROBE_TOPIC, SIM_NODE_NAME, SPEED_TOPIC
 from . import convert, pacing, qos
-from .shutdown import STOPPING, is_shutdown
+from .shutdown import publishing
 
 
 def publish_live(
@@ -60,7 +60,7 @@ def publish_live(
             )
         shift_ns = clock_now_ns() - waited_from
     wall0 = time.monotonic()
-    try:
+    with publishing(node):
         for ev in events:
             pacing.sleep_until(wall0 + (ev.stamp_ns - start_ns) / 1e9 / speedup)
             if not rclpy.ok():
@@ -85,14 +85,6 @@ def publish_live(
                 counts[PROBE_TOPIC] += 1
             if callable(on_publish):
                 on_publish(ev)
-    except STOPPING:
-        pass
-    except RuntimeError as exc:  # rclpy's, when the context was shut down mid-publish
-        if not is_shutdown(exc, node.context):
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     return counts
 
 
