@@ -27,25 +27,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import signal
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "tests"))  # rosproc: the tests' DDS listener
+from node_driver import RATE, TRIAL_PARAMS, ProbeDriver, cpu_seconds, start_node, stop_node
 
 NS = "/benchcal"
 DOMAIN = 111
-RATE = 20_000.0
-FRAME = 1000
-PROBES = [(f"p{i}", 0.27, math.radians(60.0 + 75.0 * i)) for i in range(4)]
 #: A trial whose zone edge moved by more than this (rpm) under it is left out (the trials
 #: step 30 rpm below the zone, then into its middle).
 MOVED_RPM = 10.0
@@ -53,11 +44,6 @@ PROFILE_60S = (
     "hold 900 10s; ramp 900 1300 2s; hold 1300 10s; ramp 1300 1700 2s; hold 1700 10s; "
     "ramp 1700 2000 2s; hold 2000 10s; ramp 2000 2150 2s; hold 2150 12s"
 )
-
-
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def verdict(ok: bool) -> str:
@@ -186,46 +172,27 @@ def latency_trials(tmp: Path, calibrating: bool, trials: int) -> dict[str, Any]:
     """bench_node.py's latency trials against one node (see the module docstring)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from disk_flutter_msgs.msg import FlutterStatus, ProbeFrame, SpindleSpeed
+    from disk_flutter_msgs.msg import FlutterStatus
     from std_msgs.msg import String
 
-    from disk_flutter_ros.ros import convert, qos
+    from disk_flutter_ros.ros import qos
     from disk_flutter_ros.solver.flutter_map import FlutterMap
 
-    from rosproc import Listener, monitor_args
+    from rosproc import Listener
 
     map_file = tmp / "map.json"
     fmap = FlutterMap.load(map_file)
     zone = next(z for z in fmap.flutter_zones if not z.open_start and not z.open_end)
-    params: dict[str, Any] = {
-        "map_file": map_file,
-        "update_rate_hz": "10.0",
-        "monitor.min_dwell_s": "0.5",
-        "monitor.spectrum_rate_hz": "10.0",
-    }
+    params: dict[str, Any] = {"map_file": map_file, **TRIAL_PARAMS}
     if calibrating:
         params |= {"calibrate": "true", "calibrate_interval_s": "0.5"}
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-    proc = subprocess.Popen(
-        [sys.executable, *monitor_args(params, NS)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
+    proc = start_node(params, NS)
     node = rclpy.create_node("bench_cal_publisher", namespace=NS)
-    pub_speed = node.create_publisher(SpindleSpeed, "spindle_speed", qos.SENSOR)
-    pub_probe = node.create_publisher(ProbeFrame, "probes", qos.PROBES)
     status_topic = f"{NS}/flutter_status"
     listener = Listener(DOMAIN, "bench_cal_listener")
     listener.subscribe(FlutterStatus, status_topic, qos.LATCHED)
     listener.subscribe(String, f"{NS}/calibration", qos.LATCHED)
     listener.subscribe(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
-    spin = listener.executor.spin_once
-    rng = np.random.default_rng(1)
-    clock = node.get_clock()
-    frame_s = FRAME / RATE
-    anchor: list[float] = []
     lines: dict[float, np.ndarray] = {}
 
     def own_lines(rpm: float) -> np.ndarray:
@@ -234,37 +201,12 @@ def latency_trials(tmp: Path, calibrating: bool, trials: int) -> dict[str, Any]:
             lines[rpm] = np.sort(f[(f > 5.0) & (f < 400.0)])[:10]
         return lines[rpm]
 
-    def publish(rpm: float, t: float, flutter_m: float) -> None:
-        stamp = int(anchor[1]) + round(t * 1e9)
-        pub_speed.publish(convert.speed_msg(stamp, "bench", rpm))
-        tt = t + np.arange(FRAME) / RATE
-        x = 5e-6 * np.sin(2 * np.pi * rpm / 60 * tt) + 3e-7 * rng.standard_normal(FRAME)
-        for f in own_lines(rpm):
-            x = x + 1e-6 * np.sin(2 * np.pi * (f + 0.1 * rng.standard_normal()) * tt)
-        x = x + flutter_m * np.sin(2 * np.pi * zone.frequency_hz * tt)
-        for pid, r, a in PROBES:
-            pub_probe.publish(convert.probe_msg(stamp, pid, RATE, r, a, x))
-
-    def wait_until(t: float, done: Any = None) -> bool:
-        while time.monotonic() - anchor[0] < t:
-            spin(timeout_sec=0.001)
-            if done is not None and done():
-                return True
-        return False
-
-    def run_for(seconds: float, rpm: float, flutter_m: Any, t: float) -> float:
-        end = t + seconds
-        while t < end - 1e-9:
-            wait_until(t + frame_s)
-            publish(rpm, t, flutter_m(t) if callable(flutter_m) else flutter_m)
-            t += frame_s
-        return t
-
+    drive = ProbeDriver(node, listener, status_topic, zone.frequency_hz, own_lines)
     out: dict[str, Any] = {}
     try:
         listener.wait_for_first(status_topic, 60.0)
-        anchor[:] = [time.monotonic(), clock.now().nanoseconds]
-        t = run_for(8.0, zone.start_rpm - 30.0, 0.0, 0.0)  # the worker starts and fits
+        drive.start()
+        t = drive.run_for(8.0, zone.start_rpm - 30.0, 0.0, 0.0)  # the worker starts and fits
         c0, w0 = cpu_seconds(proc.pid), time.monotonic()
         latencies = []
         moved = 0
@@ -274,39 +216,13 @@ def latency_trials(tmp: Path, calibrating: bool, trials: int) -> dict[str, Any]:
             start, end = last.zone_start_rpm, last.zone_end_rpm
             if not (math.isfinite(start) and math.isfinite(end)):
                 start, end = zone.start_rpm, zone.end_rpm
-            below, inside = start - 30.0, 0.5 * (start + end)
-            t = run_for(3.0, below, 0.0, t)
-            grow_t0 = t
-
-            def growing(x: float, t0: float = grow_t0) -> float:
-                return min(5e-5 * math.exp(x - t0), 4.5e-4)
-
-            t = run_for(2.0, below, growing, t)
-            n_before = len(listener.received[status_topic])
-
-            def hits(n: int = n_before) -> list[float]:
-                return [
-                    tr
-                    for tr, s in listener.states(status_topic, n)
-                    if s in ("FLUTTER", "LOCKED_IN")
-                ]
-
-            wait_until(t + frame_s)
-            t_first: float | None = None
-            end = t + 3.0
-            hit: list[float] = []
-            while t < end and not hit:
-                publish(inside, t, growing(t))
-                t_first = t_first if t_first is not None else time.monotonic()
-                t += frame_s
-                wait_until(t + frame_s, hits)
-                hit = hits()
-            assert t_first is not None
+            entry = drive.zone_entry(start - 30.0, 0.5 * (start + end), t)
+            t = entry.t
             now_zone = listener.received[status_topic][-1][1]
             if abs(now_zone.zone_start_rpm - start) > MOVED_RPM:
                 moved += 1  # the zone moved under the trial: not a latency figure
-            elif hit:
-                latencies.append(hit[0] - t_first)
+            elif entry.hits:
+                latencies.append(entry.hits[0] - entry.t_first)
         out["cpu"] = (cpu_seconds(proc.pid) - c0) / (time.monotonic() - w0)
         out["moved"] = moved
         ups = [
@@ -331,11 +247,7 @@ def latency_trials(tmp: Path, calibrating: bool, trials: int) -> dict[str, Any]:
     finally:
         listener.close()
         node.destroy_node()
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+        stop_node(proc)
     return out
 
 

@@ -58,7 +58,14 @@ def test_demo_runs_end_to_end_and_leaves_nothing_behind(tmp_path):
     assert not _children_alive(str(out))
 
 
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def test_demo_stops_every_process_on_ctrl_c(tmp_path):
+    """Started with SIGINT ignored, as a script's background job is (Python then installs
+    no KeyboardInterrupt handler: CI once ran the demo to its end through a SIGINT), the
+    demo still stops every process on SIGINT."""
     out = tmp_path / "demo_int"
     proc = subprocess.Popen(
         [sys.executable, "-m", "disk_flutter_ros.cli", "demo", "--out", str(out)],
@@ -68,6 +75,7 @@ def test_demo_stops_every_process_on_ctrl_c(tmp_path):
         env=ros_env(76, tmp_path / "log"),
         cwd=REPO,
         start_new_session=True,
+        preexec_fn=_ignore_sigint,
     )
     try:
         deadline = time.monotonic() + 90
@@ -81,7 +89,10 @@ def test_demo_stops_every_process_on_ctrl_c(tmp_path):
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+        time.sleep(0.5)
+        left = _children_alive(str(out))
+        for line in left:  # the children have process groups of their own
+            os.kill(int(line.split()[0]), signal.SIGKILL)
+    assert not left, left
     assert proc.returncode == 130, text[-2000:]
     assert "interrupted" in text
-    time.sleep(0.5)
-    assert not _children_alive(str(out))

@@ -149,7 +149,10 @@ def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.s
                 return
 
     interrupted = False
+    # Ctrl-C is KeyboardInterrupt here even if this process was started with SIGINT
+    # ignored (a background job of a script, nohup: Python then installs no handler).
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     t0 = time.monotonic()
     try:
         out.write(
@@ -201,6 +204,7 @@ def run_demo(scenario: str, disk: str | None, out_dir: Path, out: TextIO = sys.s
         return 1
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
         children.stop()
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
