@@ -12,7 +12,8 @@
    bench_node.py (the same trials, one node without and one with ``calibrate:=true``, run
    one after the other): the speed steps into the first zone while a component at the
    zone's frequency grows, latency from the first frame in the zone to the ERROR status.
-   The background carries the nominal disk's own lines (1 um each, 0.1 Hz jitter), so the
+   The background carries the nominal disk's own lines (1 um each, wandering by 0.1 Hz
+   with a continuous phase), so the
    node's worker fits all the time (``calibrate_interval_s:=0.5``); the estimates stay
    within their uncertainty, so the zones stay where the trials expect them.
 
@@ -210,6 +211,7 @@ def latency_trials(tmp: Path, calibrating: bool, trials: int) -> dict[str, Any]:
         c0, w0 = cpu_seconds(proc.pid), time.monotonic()
         latencies = []
         moved = 0
+        began_in_alarm = 0
         for _ in range(trials):
             # the zone the node runs on now (a calibrating node may have moved it)
             last = listener.received[status_topic][-1][1]
@@ -219,12 +221,15 @@ def latency_trials(tmp: Path, calibrating: bool, trials: int) -> dict[str, Any]:
             entry = drive.zone_entry(start - 30.0, 0.5 * (start + end), t)
             t = entry.t
             now_zone = listener.received[status_topic][-1][1]
-            if abs(now_zone.zone_start_rpm - start) > MOVED_RPM:
+            if entry.began_in_alarm:
+                began_in_alarm += 1  # FLUTTER / LOCKED_IN before the entry: no latency
+            elif abs(now_zone.zone_start_rpm - start) > MOVED_RPM:
                 moved += 1  # the zone moved under the trial: not a latency figure
             elif entry.hits:
                 latencies.append(entry.hits[0] - entry.t_first)
         out["cpu"] = (cpu_seconds(proc.pid) - c0) / (time.monotonic() - w0)
         out["moved"] = moved
+        out["began_in_alarm"] = began_in_alarm
         ups = [
             float(kv["update_max_time_s"])
             for _, m in listener.received["/diagnostics"]
@@ -277,6 +282,8 @@ def node_latency(tmp: Path, trials: int = 15) -> None:
             extra = f"; the worker fitted {r['fits']} times, {r['maps']} maps ({r['state']})"
         if r["moved"]:
             extra += f"; {r['moved']} trials left out: the zone moved under them"
+        if r["began_in_alarm"]:
+            extra += f"; {r['began_in_alarm']} left out: the node in alarm before the entry"
         if lat.size:
             print(
                 f"  {name}: median {np.median(lat):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms "

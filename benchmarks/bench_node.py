@@ -9,7 +9,9 @@
    inside the zone to receiving the ERROR status, over 20 trials (median and p99), with
    a 0.1 s update period. Trials over 100 ms, and trials with no ERROR within 3 s (not
    in the figures: counted apart), are listed with what the node said with
-   BENCH_VERBOSE=1.
+   BENCH_VERBOSE=1. Each trial starts from a node out of alarm (the quiet part runs on
+   until the previous trial's FLUTTER / LOCKED_IN has cleared); a trial whose node was in
+   FLUTTER / LOCKED_IN before its first frame in the zone is left out and counted.
 
 The node, the frames and the trial: benchmarks/node_driver.py.
 """
@@ -69,11 +71,16 @@ def main() -> None:
         # 2. Latency trials inside the zone: from the first frame inside, until the ERROR.
         latencies = []
         slow: list[str] = []  # what the node said in the trials over 100 ms (or with no ERROR)
+        began_in_alarm = 0  # trials whose node was still (or already) in alarm at the entry
         trials = 20
         below, inside = zone.start_rpm - 30.0, zone.peak_rpm
         for trial in range(trials):
             entry = drive.zone_entry(below, inside, t)
             t, t_first, hit = entry.t, entry.t_first, entry.hits
+            if entry.began_in_alarm:
+                began_in_alarm += 1
+                slow.append(f"trial {trial}: began in {entry.state_before}")
+                continue
             if hit:
                 latencies.append(hit[0] - t_first)
             if not hit or hit[0] - t_first > 0.1:
@@ -99,7 +106,9 @@ def main() -> None:
                 f" p99 {np.percentile(lat, 99):.1f} ms, max {lat.max():.1f} ms over {lat.size}"
                 f" trials (update period 100 ms; goal p99 < 100 ms:"
                 f" {'met' if np.percentile(lat, 99) < 100 else 'NOT met'}); over 100 ms:"
-                f" {int((lat > 100).sum())}; no ERROR within 3 s: {trials - lat.size}"
+                f" {int((lat > 100).sum())}; no ERROR within 3 s:"
+                f" {trials - lat.size - began_in_alarm}; left out, the node in alarm before"
+                f" the entry: {began_in_alarm}"
             )
         else:
             print("  no ERROR status seen in the latency trials")

@@ -41,6 +41,8 @@ TRIAL_PARAMS = {
 }
 #: The states a trial waits for.
 ALARM_STATES = ("FLUTTER", "LOCKED_IN")
+#: Longest quiet part of a trial (s): it ends once the node left its alarm state.
+QUIET_MAX_S = 12.0
 
 
 def cpu_seconds(pid: int) -> float:
@@ -81,6 +83,11 @@ class Trial:
     t_first: float
     hits: list[float]
     n_before: int
+    #: the state of the newest status before the first frame in the zone
+    state_before: str = ""
+    #: the trial started from an alarm (FLUTTER / LOCKED_IN still or already raised
+    #: before the first frame in the zone): its latency is no zone-entry figure
+    began_in_alarm: bool = False
 
 
 class ProbeDriver:
@@ -97,8 +104,9 @@ class ProbeDriver:
     zone_freq_hz : float
         Frequency of the growing flutter component (Hz).
     lines_hz : callable, optional
-        ``lines_hz(speed_rpm)``: frequencies (Hz) of 1 um background lines with 0.1 Hz
-        jitter (the disk's own modes); none by default.
+        ``lines_hz(speed_rpm)``: frequencies (Hz) of 1 um background lines (the disk's own
+        modes), each wandering by 0.1 Hz from frame to frame with a continuous phase;
+        none by default.
     seed : int
         Noise seed.
     """
@@ -126,6 +134,10 @@ class ProbeDriver:
         self.rng = np.random.default_rng(seed)
         self.frame_s = FRAME / RATE
         self._anchor: tuple[float, int] | None = None
+        #: phase (rad) of each background line at the end of the last frame: a line's
+        #: frequency wanders, its phase does not jump (a phase drawn anew for every 50 ms
+        #: frame spreads a line into a band about 20 Hz wide, whose peaks are no line)
+        self._phases: dict[int, float] = {}
 
     def start(self) -> None:
         """Data time 0 is now (monotonic clock and the node's ROS clock)."""
@@ -141,8 +153,12 @@ class ProbeDriver:
         tt = t + np.arange(FRAME) / RATE
         rng = self.rng
         x = 5e-6 * np.sin(2 * np.pi * speed_rpm / 60 * tt) + 3e-7 * rng.standard_normal(FRAME)
-        for f in self.lines_hz(speed_rpm) if self.lines_hz is not None else ():
-            x = x + 1e-6 * np.sin(2 * np.pi * (f + 0.1 * rng.standard_normal()) * tt)
+        dt = np.arange(FRAME) / RATE
+        for i, f in enumerate(self.lines_hz(speed_rpm) if self.lines_hz is not None else ()):
+            w = 2 * np.pi * (f + 0.1 * rng.standard_normal())
+            phase = self._phases.get(i, 0.0)
+            x = x + 1e-6 * np.sin(phase + w * dt)
+            self._phases[i] = (phase + w * self.frame_s) % (2 * np.pi)
         x = x + flutter_m * np.sin(2 * np.pi * self.zone_freq_hz * tt)
         for pid, r, a in PROBES:
             self.pub_probe.publish(convert.probe_msg(stamp, pid, RATE, r, a, x))
@@ -169,8 +185,17 @@ class ProbeDriver:
     def zone_entry(self, below_rpm: float, inside_rpm: float, t: float) -> Trial:
         """One trial: 3 s quiet at ``below_rpm`` (WARN), 2 s with a component at the
         zone's frequency growing (below the large-amplitude alarm level), then into the
-        zone at ``inside_rpm`` for up to 3 s, until an alarm status arrives."""
+        zone at ``inside_rpm`` for up to 3 s, until an alarm status arrives.
+
+        The quiet part runs on (up to ``QUIET_MAX_S``) until the node's newest status is
+        no alarm: the previous trial's FLUTTER / LOCKED_IN outlives its flutter (the lock-in
+        rule holds while the dominant line stays near the zone's frequency). A trial whose
+        node was in FLUTTER / LOCKED_IN before its first frame in the zone is marked
+        ``began_in_alarm``."""
         t = self.run_for(3.0, below_rpm, 0.0, t)
+        quiet_end = t + QUIET_MAX_S - 3.0
+        while self._newest_state() in ALARM_STATES and t < quiet_end:
+            t = self.run_for(0.5, below_rpm, 0.0, t)
         grow_t0 = t
 
         def growing(x: float) -> float:
@@ -184,14 +209,22 @@ class ProbeDriver:
             return [tr for tr, s in seen if s in ALARM_STATES]
 
         self.wait_until(t + self.frame_s)
+        state_before = self._newest_state()
+        early = bool(hits()) or state_before in ALARM_STATES
         t_first: float | None = None
         end = t + 3.0
         hit: list[float] = []
-        while t < end and not hit:
+        while t < end and not hit and not early:
             self.publish(inside_rpm, t, growing(t))
             t_first = t_first if t_first is not None else time.monotonic()
             t += self.frame_s
             self.wait_until(t + self.frame_s, lambda: bool(hits()))
             hit = hits()
+        if early:
+            return Trial(t, time.monotonic(), hits(), n_before, state_before, True)
         assert t_first is not None
-        return Trial(t, t_first, hit, n_before)
+        return Trial(t, t_first, hit, n_before, state_before)
+
+    def _newest_state(self) -> str:
+        received = self.listener.received[self.status_topic]
+        return str(received[-1][1].state) if received else ""
