@@ -237,6 +237,31 @@ def test_every_unstable_point_of_a_dense_scan_is_in_a_reported_zone(guides, zeta
         assert flutter if z.kind == "flutter" else divergence, z
 
 
+def test_a_divergence_residue_between_damped_critical_speeds_is_in_a_zone():
+    """Found by the property test above (a Hypothesis example): damping moved the two
+    roots of det K between the critical speeds 1410 and 1460 rpm to 1433-1437 rpm, where
+    a real eigenvalue of at most 5e-3 1/s is left. The map used to step over it (grid,
+    root scan about the critical speeds). Reference: dense eigenvalues every 0.25 rpm."""
+    guides = [
+        (0.1538012476622077, -1.0, 217424.97448751944, 0.0),
+        (0.20447187117181465, 15.066397455150351, 161742.21876819426, 0.0),
+        (0.1, -47.52976091208936, 872231.0, 0.0),
+        (0.109375, -1.0, 672493.0, 0.0),
+    ]
+    model = disk(0.075, 0.28, 0.0017, [Guide(*g) for g in guides], 3, 1, 3000.0, zeta=0.01)
+    system = assemble(model)
+    xs = np.arange(1400.0, 1470.0, 0.25)
+    bad = [float(x) for x in xs if unstable_kinds(system, float(x))[1]]
+    assert bad and max(bad) - min(bad) < 10.0, bad  # the residue exists, and is narrow
+    zones = [z for z in compute_map(model).zones if z.kind == "divergence"]
+    slack = 0.1
+    for x in bad:
+        assert any(z.start_rpm - slack <= x <= z.end_rpm + slack for z in zones), (x, zones)
+    for z in zones:
+        if z.start_rpm < 1470.0 and z.end_rpm > 1400.0:
+            assert min(bad) - 0.25 - slack <= z.start_rpm and z.end_rpm <= max(bad) + 0.25 + slack
+
+
 # -- loaded rigid-body modes -------------------------------------------------------------
 
 

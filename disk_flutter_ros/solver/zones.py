@@ -84,6 +84,16 @@ SEED_OFFSET_RPM = 1.0
 SOLVE_BUDGET_FLOOR = 200
 #: A valley of an unstable branch's growth rate is sampled down to this width (rpm).
 DIP_WIDTH_RPM = 2.0
+#: Golden-section steps (dense solves) spent looking for the top of the real eigenvalue
+#: between two roots of det K, and the width (rpm) at which the look stops.
+HUMP_STEPS = 12
+HUMP_WIDTH_RPM = 0.5
+#: The search looks at the real eigenvalues within this distance (1/s) of zero with a
+#: partial solve (a dense one when that shows a divergence or cannot vouch for its disc).
+HUMP_RADIUS_1_S = 10.0
+#: Real eigenvalues smaller than this fraction of the zero-mode tolerance are free rigid
+#: motions (exact zeros within round-off), not the real eigenvalue leaving zero at a root.
+HUMP_ZERO_FRACTION = 1e-3
 #: Between its samples the search looks at a frequency window with a partial solve
 #: (:func:`.eigen.nearby_eigenvalues`); its disc reaches this many times the largest
 #: |growth rate| seen in that window at the nearest samples, plus RE_MARGIN_1_S.
@@ -297,6 +307,40 @@ class _Probe:
             self._sorted[j] if j < len(self._sorted) else None,
         )
 
+    def real_growth(self, rpm: float) -> float:
+        """Largest real eigenvalue (1/s) at ``rpm``, however small (not only those above
+        the zero-mode tolerance, as in the samples), rigid motions left out; -inf without
+        one. From a partial solve within HUMP_RADIUS_1_S of zero when that finds a real
+        eigenvalue and no divergence; otherwise from a dense solve, kept as a sample.
+        (A pair of real eigenvalues split from a slow wave lies about symmetric about its
+        small decay rate: a divergence beyond the disc has its partner beyond it too, so
+        a disc with a real eigenvalue in it and none above the threshold misses none.)"""
+        if rpm not in self._all and self.system.size >= PARTIAL_MIN_SIZE:
+            got = nearby_eigenvalues(self.system, rad_s_from_rpm(rpm), 0.0, HUMP_RADIUS_1_S)
+            self.local_evaluations += 1
+            if got.complete:
+                f = self._top_real(got.eigenvalues)
+                if -np.inf < f <= self.divergence_threshold:
+                    return f
+        lam = eigenvalues(self.system, rad_s_from_rpm(rpm))
+        if rpm not in self._all:
+            self.evaluations += 1
+            lam = lam[physical_eigenvalues(lam, self.tol0)]
+            self._all[rpm] = lam[np.abs(lam) > self.tol0]
+            bisect.insort(self._sorted, rpm)
+        return self._top_real(lam)
+
+    @property
+    def divergence_threshold(self) -> float:
+        """A real eigenvalue above this (1/s) makes a sample divergent: above the growth
+        tolerance, and not a zero mode."""
+        return max(self.opts.growth_tolerance_1_s, self.tol0)
+
+    def _top_real(self, lam: ComplexArray) -> float:
+        tiny = HUMP_ZERO_FRACTION * self.tol0
+        real = lam[(np.abs(lam.imag) <= self.tol0) & (np.abs(lam) > tiny)]
+        return float(np.max(real.real, initial=-np.inf))
+
     def divergence_growth(self, rpm: float) -> float:
         """Largest real eigenvalue (1/s), or -inf without real eigenvalues."""
         lam = self.all(rpm)
@@ -470,6 +514,51 @@ def _critical_roots(
                 b = m
         roots.append(0.5 * (a + b))
     return roots
+
+
+def _odd_index(system: DiskSystem, rpm: float) -> bool:
+    """True if the conservative stiffness at ``rpm`` has an odd number of negative
+    eigenvalues more than at rest: the undamped disk diverges there, and gyroscopic
+    coupling cannot make it stable (Kelvin-Tait-Chetaev); damping and the circulatory
+    part of rotating damping can, all but a residue."""
+
+    def negatives(x: float) -> int:
+        k = np.linalg.eigvalsh(system.conservative_stiffness(rad_s_from_rpm(x)))
+        return int(np.sum(k < -1e-9 * np.max(np.abs(k))))
+
+    return (negatives(rpm) - negatives(0.0)) % 2 == 1
+
+
+def _hump(probe: _Probe, a: float, b: float) -> None:
+    """Sample the top of the real eigenvalue between two conservative critical speeds
+    (rpm) where the undamped disk diverges (:func:`_odd_index`).
+
+    Damping and the circulatory part of rotating damping move the two roots of det K
+    there towards each other, or remove them: the real eigenvalue is then positive only
+    around its top, or nowhere. On a damped guided disk (zeta = 0.01) the critical speeds
+    1410 and 1460 rpm left a divergence of at most 5e-3 1/s, 1433.5-1436.5 rpm, which the
+    grid of samples and the root scan (grid plus +-0.5 rpm about the critical speeds)
+    stepped over. A golden-section search for the top, stopped at the first unstable
+    sample (the search then brackets the zone's edges) or below HUMP_WIDTH_RPM.
+    """
+    g = 0.5 * (3.0 - math.sqrt(5.0))
+    x1, x2 = a + g * (b - a), b - g * (b - a)
+    f1, f2 = probe.real_growth(x1), probe.real_growth(x2)
+    if f1 == f2 == -np.inf:
+        return  # no real eigenvalue (dense solves): nothing near diverging
+    for _ in range(HUMP_STEPS):
+        if max(f1, f2) > probe.divergence_threshold:
+            return  # a divergent sample (a dense one): the search brackets the edges
+        if b - a < HUMP_WIDTH_RPM:
+            return
+        if f1 >= f2:
+            b, x2, f2 = x2, x1, f1
+            x1 = a + g * (b - a)
+            f1 = probe.real_growth(x1)
+        else:
+            a, x1, f1 = x1, x2, f2
+            x2 = b - g * (b - a)
+            f2 = probe.real_growth(x2)
 
 
 def _lagrange(nodes: Sequence[float], t: FloatArray) -> FloatArray:
@@ -931,6 +1020,9 @@ def find_zones(
         for x in (r - half, r + half):
             if lo <= x <= hi:
                 probe.all(float(x))
+    for c0, c1 in itertools.pairwise(sorted(c for c in critical_rpm if lo <= c <= hi)):
+        if _odd_index(system, 0.5 * (c0 + c1)):
+            _hump(probe, c0, c1)
     first = min(critical_rpm, default=lo)
     seen: list[float] = []
     chased: list[tuple[float, float]] = []
