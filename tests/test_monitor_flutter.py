@@ -112,6 +112,28 @@ def test_lock_in_when_speed_ramps_and_the_frequency_stays():
     assert "2000-2100 rpm" in locked[-1].message
 
 
+def test_a_lock_in_ends_when_its_vibration_fades_to_the_saws_own_line():
+    """Locked at 100 um, the speed then held outside the zone: while the vibration on the
+    locked frequency stays at half that it is still LOCKED_IN; once it falls to the saw's
+    own 1 um line at the same frequency it is no lock-in any more (it used to stay
+    LOCKED_IN for as long as that line was there)."""
+    cfg = fast_config()
+    mon = Monitor(toy_map(), cfg)
+    f = Feeder(mon, _locked_signal(ZONE_FREQ), constant(IN_ZONE))
+    f.run(4.0)
+    t0 = f.t_ns / NS
+    f.speed = lambda t: min(IN_ZONE + 30.0 * (t - t0), 2120.0)  # out of the zone, held
+    assert any(a.state is State.LOCKED_IN for a in f.run(4.0))
+    f.signal = _locked_signal(ZONE_FREQ, 50e-6)  # the limit cycle weakens, holds
+    half = f.run(4.0)
+    assert {a.state for a in half} == {State.LOCKED_IN}, [a.message for a in half[-2:]]
+    f.signal = _locked_signal(ZONE_FREQ, 1e-6)  # only the saw's own line is left
+    faded = f.run(6.0)
+    assert faded[-1].state is not State.LOCKED_IN and not faded[-1].locked_in, faded[-1].message
+    assert faded[-1].state in (State.OK, State.APPROACHING), faded[-1].message
+    assert faded[-1].dominant_freq_hz == pytest.approx(ZONE_FREQ, abs=0.5)  # still there
+
+
 def test_no_lock_in_when_the_frequency_follows_a_line():
     # RW(2,0) rises 1 Hz per 30 rpm; the speed ramps 30 rpm/s through the zone and the
     # vibration follows the line: 18.3 Hz -> 23.3 Hz, passing the zone frequency.

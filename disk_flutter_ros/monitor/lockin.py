@@ -15,8 +15,10 @@ data time, with every dominant (non-runout) peak of the window within
   above ``-growth_threshold_1_s``).
 
 A speed still rising or falling through a zone is flutter, never lock-in. Once locked, it
-holds while the dominant stays within the match tolerance of the locked frequency. The
-window must hold at least three spectra spanning at least half of it.
+holds while the dominant stays within the match tolerance of the locked frequency and
+has not faded below LOCKIN_FADED_FRACTION of the largest amplitude seen since the entry
+(a limit cycle keeps its amplitude; the saw's own small line next to the zone's frequency
+is no lock-in). The window must hold at least three spectra spanning at least half of it.
 """
 
 from __future__ import annotations
@@ -68,6 +70,12 @@ class LockIn:
 
 NOT_LOCKED = LockIn(False, False, math.nan, None, math.nan)
 
+#: A lock-in is over once its vibration fell below this fraction (-20 dB) of the largest
+#: amplitude seen since it locked. Without it a lock-in never ended on a saw whose own
+#: 1 um line lies within the match tolerance of the locked frequency (bench_calibration:
+#: LOCKED_IN for 14 s and more of quiet running after a 450 um flutter stopped).
+LOCKIN_FADED_FRACTION = 0.1
+
 
 class LockInDetector:
     """Keeps the dominant-frequency history and judges lock-in (see module docstring).
@@ -95,10 +103,13 @@ class LockInDetector:
         self._window_ns = round(config.lockin_window_s * 1e9)
         self._min_points = 3
         self._locked: tuple[float, Zone, float, str, float] | None = None
+        #: largest dominant amplitude (m) since the lock-in's entry (NaN: unknown)
+        self._locked_peak_m = math.nan
 
     def clear(self) -> None:
         self._dominant.clear()
         self._locked = None
+        self._locked_peak_m = math.nan
 
     def with_zones(self, zones: Sequence[Zone]) -> LockInDetector:
         """A detector of other zones (a calibrated map) that keeps this one's history of
@@ -140,6 +151,7 @@ class LockInDetector:
         speed_rpm: np.ndarray,
         strong: bool = False,
         growth_rate_1_s: float = math.nan,
+        amplitude_m: float = math.nan,
     ) -> LockIn:
         """Judge lock-in at the newest dominant sample.
 
@@ -154,6 +166,8 @@ class LockInDetector:
             Growth rate (1/s) of the dominant vibration (NaN: unknown, counts as not
             decaying); a vibration decaying faster than ``growth_threshold_1_s`` after
             the speed left the zone is dying flutter, not lock-in.
+        amplitude_m : float
+            Amplitude (m) of the dominant vibration (NaN: unknown, never ends a lock-in).
         """
         last = self._dominant.last()
         if last is None:
@@ -164,6 +178,12 @@ class LockInDetector:
         if self._locked is not None and math.isfinite(f_now):
             f_lock = self._locked[0]
             hold = abs(f_now - f_lock) <= cfg.match_tolerance(f_lock)
+            peak = self._locked_peak_m
+            if hold and math.isfinite(amplitude_m):
+                if math.isfinite(peak) and amplitude_m < LOCKIN_FADED_FRACTION * peak:
+                    hold = False  # faded: the lock-in is over
+                elif not math.isfinite(peak) or amplitude_m > peak:
+                    self._locked_peak_m = amplitude_m
         t0 = t_end - self._window_ns
         speeds = speed_rpm[speed_stamps_ns >= t0]
         s_lo = s_hi = change = math.nan
@@ -222,6 +242,7 @@ class LockInDetector:
                 entry = bool(how)
         if entry and zone is not None:
             self._locked = (f_med, zone, change, how, held_s)
+            self._locked_peak_m = amplitude_m
             hold = True
         if self._locked is None:
             return LockIn(entry, hold, math.nan, None, change)

@@ -648,7 +648,8 @@ class Monitor:
             st, sv = self._speed.since(t_data - 2 * w_ns)
             strong = vibration is not None and vibration.amplitude_m >= cfg.resonance_amplitude_m
             rate = vibration.growth_rate_1_s if vibration is not None else math.nan
-            lockin = self._lockin.evaluate(st, sv, strong, rate)
+            amp = vibration.amplitude_m if vibration is not None else math.nan
+            lockin = self._lockin.evaluate(st, sv, strong, rate, amp)
         else:
             lockin = NOT_LOCKED
         shown = None
