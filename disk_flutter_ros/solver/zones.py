@@ -84,8 +84,9 @@ SEED_OFFSET_RPM = 1.0
 SOLVE_BUDGET_FLOOR = 200
 #: A valley of an unstable branch's growth rate is sampled down to this width (rpm).
 DIP_WIDTH_RPM = 2.0
-#: Golden-section steps (dense solves) spent looking for the top of the real eigenvalue
-#: between two roots of det K, and the width (rpm) at which the look stops.
+#: Golden-section steps (eigenvalue solves) spent looking for the top of the real
+#: eigenvalue between two critical speeds (:func:`_hump`), and the width (rpm) at which
+#: the look stops.
 HUMP_STEPS = 12
 HUMP_WIDTH_RPM = 0.5
 #: The search looks at the real eigenvalues within this distance (1/s) of zero with a
