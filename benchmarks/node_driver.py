@@ -150,10 +150,10 @@ class ProbeDriver:
         assert self._anchor is not None, "start() first"
         stamp = self._anchor[1] + round(t * 1e9)
         self.pub_speed.publish(convert.speed_msg(stamp, "bench", speed_rpm))
-        tt = t + np.arange(FRAME) / RATE
+        dt = np.arange(FRAME) / RATE
+        tt = t + dt
         rng = self.rng
         x = 5e-6 * np.sin(2 * np.pi * speed_rpm / 60 * tt) + 3e-7 * rng.standard_normal(FRAME)
-        dt = np.arange(FRAME) / RATE
         for i, f in enumerate(self.lines_hz(speed_rpm) if self.lines_hz is not None else ()):
             w = 2 * np.pi * (f + 0.1 * rng.standard_normal())
             phase = self._phases.get(i, 0.0)
@@ -188,8 +188,8 @@ class ProbeDriver:
         zone at ``inside_rpm`` for up to 3 s, until an alarm status arrives.
 
         The quiet part runs on (up to ``QUIET_MAX_S``) until the node's newest status is
-        no alarm: the previous trial's FLUTTER / LOCKED_IN outlives its flutter (the lock-in
-        rule holds while the dominant line stays near the zone's frequency). A trial whose
+        no alarm: the previous trial's FLUTTER / LOCKED_IN outlives its flutter (an alarm
+        clears only after ``min_dwell_s``; a lock-in holds until its vibration fades). A trial whose
         node was in FLUTTER / LOCKED_IN before its first frame in the zone is marked
         ``began_in_alarm``."""
         t = self.run_for(3.0, below_rpm, 0.0, t)

@@ -361,8 +361,6 @@ def run(args: Sequence[str] | None = None) -> int:
         gc.collect()
         gc.freeze()
         rclpy.spin(node)
-    except STOPPING:
-        pass
     except DiskFlutterError as exc:
         sys.stderr.write(f"disk-flutter monitor: error: {exc}\n")
         code = 2
@@ -374,7 +372,7 @@ def run(args: Sequence[str] | None = None) -> int:
         )
         sys.stderr.write(f"disk-flutter monitor: error: parameter {exc}{hint}\n")
         code = 2
-    except RuntimeError as exc:  # rclpy's, when the context was shut down under spin
+    except (*STOPPING, RuntimeError) as exc:  # RuntimeError: rclpy's, shut down under spin
         if not is_shutdown(exc, rclpy.get_default_context()):
             raise
     finally:

@@ -36,9 +36,7 @@ def publishing(node: Node) -> Iterator[None]:
     error passes; the node is destroyed and rclpy shut down in every case."""
     try:
         yield
-    except STOPPING:
-        pass
-    except RuntimeError as exc:
+    except (*STOPPING, RuntimeError) as exc:
         if not is_shutdown(exc, node.context):
             raise
     finally:

@@ -517,22 +517,18 @@ def _critical_roots(
     return roots
 
 
-def _odd_index(system: DiskSystem, rpm: float) -> bool:
-    """True if the conservative stiffness at ``rpm`` has an odd number of negative
-    eigenvalues more than at rest: the undamped disk diverges there, and gyroscopic
-    coupling cannot make it stable (Kelvin-Tait-Chetaev); damping and the circulatory
-    part of rotating damping can, all but a residue."""
-
-    def negatives(x: float) -> int:
-        k = np.linalg.eigvalsh(system.conservative_stiffness(rad_s_from_rpm(x)))
-        return int(np.sum(k < -1e-9 * np.max(np.abs(k))))
-
-    return (negatives(rpm) - negatives(0.0)) % 2 == 1
+def _negative_stiffness(system: DiskSystem, rpm: float) -> int:
+    """Number of negative eigenvalues of the conservative stiffness at ``rpm``. One more
+    (or any odd number more) than at rest: the undamped disk diverges there, and
+    gyroscopic coupling cannot make it stable (Kelvin-Tait-Chetaev); damping and the
+    circulatory part of rotating damping can, all but a residue."""
+    k = np.linalg.eigvalsh(system.conservative_stiffness(rad_s_from_rpm(rpm)))
+    return int(np.sum(k < -1e-9 * np.max(np.abs(k))))
 
 
 def _hump(probe: _Probe, a: float, b: float) -> None:
     """Sample the top of the real eigenvalue between two conservative critical speeds
-    (rpm) where the undamped disk diverges (:func:`_odd_index`).
+    (rpm) where the undamped disk diverges (:func:`_negative_stiffness`).
 
     Damping and the circulatory part of rotating damping move the two roots of det K
     there towards each other, or remove them: the real eigenvalue is then positive only
@@ -1021,8 +1017,9 @@ def find_zones(
         for x in (r - half, r + half):
             if lo <= x <= hi:
                 probe.all(float(x))
+    at_rest = _negative_stiffness(system, 0.0)
     for c0, c1 in itertools.pairwise(sorted(c for c in critical_rpm if lo <= c <= hi)):
-        if _odd_index(system, 0.5 * (c0 + c1)):
+        if (_negative_stiffness(system, 0.5 * (c0 + c1)) - at_rest) % 2 == 1:
             _hump(probe, c0, c1)
     first = min(critical_rpm, default=lo)
     seen: list[float] = []
